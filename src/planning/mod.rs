@@ -1,0 +1,1 @@
+//! Footstep planning (not yet implemented; see the planning issue).

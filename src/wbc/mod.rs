@@ -1,0 +1,1 @@
+//! Robot model and whole-body stance-force controller (see the controller issue).

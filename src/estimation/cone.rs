@@ -54,7 +54,7 @@ impl FrictionCone {
     pub fn new(normal_W: Vector3<f64>, mu: f64, angle_error_bound_rad: f64) -> Result<Self> {
         finite_vec("cone normal", &normal_W)?;
         let norm = normal_W.norm();
-        if !(norm > 1e-12) {
+        if norm <= 1e-12 {
             return Err(EstimationError::OutOfRange {
                 what: "cone normal length",
                 value: norm,
@@ -166,7 +166,10 @@ impl FrictionCone {
     pub fn covers_normal(&self, other_normal_W: &Vector3<f64>) -> Result<bool> {
         finite_vec("other normal", other_normal_W)?;
         positive("other normal length", other_normal_W.norm())?;
-        let cos = self.normal_W.dot(&other_normal_W.normalize()).clamp(-1.0, 1.0);
+        let cos = self
+            .normal_W
+            .dot(&other_normal_W.normalize())
+            .clamp(-1.0, 1.0);
         Ok(cos.acos() <= self.angle_error_bound_rad)
     }
 }

@@ -1,0 +1,362 @@
+//! The explorer state machine against a kinematic foot on a plane with Coulomb friction
+//! (no physics engine): touches, fit, criterion, slides, report, and bad input.
+
+use haptic_foothold::estimation::synthetic::slope_normal;
+use haptic_foothold::estimation::{
+    Classification, EstimationError, ExplorationFailure, Explorer, ExplorerSettings, FootCommand,
+    FootMeasurement, FrictionStrategy, NormalCriterion, Tracking,
+};
+use nalgebra::{Unit, Vector3};
+
+const DT: f64 = 0.0025;
+/// Stiffness of the controller's swing impedance in this model, N/m.
+const K_SWING: f64 = 1500.0;
+
+/// Ground made of one or two planes (a ridge along x = 0 when `normal_right` differs).
+struct Ground {
+    normal_left: Unit<Vector3<f64>>,
+    normal_right: Unit<Vector3<f64>>,
+    mu: f64,
+}
+
+impl Ground {
+    fn normal_at(&self, p: &Vector3<f64>) -> Unit<Vector3<f64>> {
+        if p.x >= 0.0 {
+            self.normal_right
+        } else {
+            self.normal_left
+        }
+    }
+    /// Signed height of `p` above the ground (along the local normal); both planes pass
+    /// through the origin.
+    fn height(&self, p: &Vector3<f64>) -> f64 {
+        self.normal_at(p).dot(p)
+    }
+}
+
+/// A point foot that follows its command unless the ground stops it.
+struct Foot {
+    p: Vector3<f64>,
+    v: Vector3<f64>,
+    f: Vector3<f64>,
+}
+
+impl Foot {
+    fn apply(&mut self, g: &Ground, cmd: &FootCommand) {
+        let old = self.p;
+        match cmd.tracking {
+            Tracking::Impedance => {
+                let target = cmd.position_W;
+                let h = g.height(&target);
+                if h >= 0.0 {
+                    self.p = target;
+                    self.f = Vector3::zeros();
+                } else {
+                    let n = g.normal_at(&target).into_inner();
+                    self.p = target - n * h;
+                    self.f = n * (-h * K_SWING);
+                }
+            }
+            Tracking::ForceOnly => {
+                let n = g.normal_at(&self.p).into_inner();
+                let push = -n.dot(&cmd.force_W);
+                let f_t = cmd.force_W + n * push;
+                if push > 0.0 && f_t.norm() <= g.mu * push {
+                    // Stuck: the ground balances the push.
+                } else if push > 0.0 {
+                    // Slides: follows the commanded tangential motion on the surface.
+                    let target = cmd.position_W;
+                    self.p = target - n * g.height(&target);
+                }
+                self.f = -cmd.force_W;
+            }
+        }
+        self.v = (self.p - old) / DT;
+    }
+}
+
+fn run(settings: ExplorerSettings, ground: &Ground, p_star: Vector3<f64>) -> Explorer {
+    let mut ex = Explorer::new(settings).unwrap();
+    let mut foot = Foot {
+        p: p_star + Vector3::new(0.0, 0.0, 0.08),
+        v: Vector3::zeros(),
+        f: Vector3::zeros(),
+    };
+    ex.start(p_star, foot.p, Vector3::z(), 0.0).unwrap();
+    let mut t = 0.0;
+    while !ex.is_done() {
+        t += DT;
+        assert!(t < 60.0, "explorer did not finish, phase {}", ex.phase());
+        let m = FootMeasurement {
+            time_s: t,
+            position_W: foot.p,
+            velocity_W: foot.v,
+            force_W: foot.f,
+        };
+        let cmd = ex.step(&m).unwrap();
+        foot.apply(ground, &cmd);
+    }
+    ex
+}
+
+fn settings(criterion: NormalCriterion, friction: FrictionStrategy) -> ExplorerSettings {
+    ExplorerSettings {
+        normal_criterion: criterion,
+        friction,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn explorer_recovers_normal_and_a_conservative_mu() {
+    for (slope, azimuth, mu) in [(0.0, 0.0, 0.5), (0.3, 1.0, 0.8), (0.5, -2.0, 0.35)] {
+        let n = slope_normal(slope, azimuth);
+        let ground = Ground {
+            normal_left: n,
+            normal_right: n,
+            mu,
+        };
+        for friction in [FrictionStrategy::bisection(), FrictionStrategy::paper()] {
+            let ex = run(
+                settings(NormalCriterion::calibrated(), friction),
+                &ground,
+                Vector3::zeros(),
+            );
+            let e = ex.estimate();
+            assert!(e.failure.is_none(), "{e:?}");
+            assert!(e.classification.is_planar());
+            assert!(e.touches >= 4 && e.touches <= 16);
+            assert!(
+                (e.normal_W.into_inner() - n.into_inner()).norm() < 1e-6,
+                "normal {:?}",
+                e.normal_W
+            );
+            assert!(e.slides > 0);
+            assert!(
+                e.mu <= mu + 1e-9 && mu - e.mu < 0.05,
+                "{}: mu {} vs {mu}",
+                friction.name(),
+                e.mu
+            );
+            assert!(e.time_used_s > 0.0);
+            println!(
+                "slope {slope} mu* {mu} {}: touches {} slides {} mu {:.3} time {:.2} s",
+                friction.name(),
+                e.touches,
+                e.slides,
+                e.mu,
+                e.time_used_s
+            );
+            let cone = e.cone().unwrap();
+            assert_eq!(cone.mu(), e.mu);
+            // Every contact lies on the plane.
+            for c in e.contacts() {
+                assert!(ground.height(c).abs() < 1e-9);
+            }
+        }
+    }
+}
+
+#[test]
+fn bisection_is_faster_than_the_paper_schedule() {
+    let n = slope_normal(0.2, 0.3);
+    let ground = Ground {
+        normal_left: n,
+        normal_right: n,
+        mu: 0.6,
+    };
+    let b = run(
+        settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
+        &ground,
+        Vector3::zeros(),
+    );
+    let p = run(
+        settings(NormalCriterion::calibrated(), FrictionStrategy::paper()),
+        &ground,
+        Vector3::zeros(),
+    );
+    assert!(b.estimate().slides < p.estimate().slides);
+    assert!(b.estimate().time_used_s < p.estimate().time_used_s);
+}
+
+#[test]
+fn an_edge_is_reported_non_planar_without_slides() {
+    let ground = Ground {
+        normal_left: Vector3::z_axis(),
+        normal_right: slope_normal(0.4, 0.0),
+        mu: 0.6,
+    };
+    let ex = run(
+        settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
+        &ground,
+        Vector3::zeros(),
+    );
+    let e = ex.estimate();
+    assert!(
+        matches!(e.classification, Classification::NonPlanar { .. }),
+        "{:?}",
+        e.classification
+    );
+    assert_eq!(e.slides, 0);
+    assert!(e.cone().is_err());
+}
+
+#[test]
+fn a_missing_ground_is_reported() {
+    // The ground is 0.5 m below the planned foothold: no touch within max_depth.
+    let ground = Ground {
+        normal_left: Vector3::z_axis(),
+        normal_right: Vector3::z_axis(),
+        mu: 0.6,
+    };
+    let ex = run(
+        settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
+        &ground,
+        Vector3::new(0.0, 0.0, 0.5),
+    );
+    assert_eq!(ex.estimate().failure, Some(ExplorationFailure::NoContact));
+    assert_eq!(ex.estimate().touches, 0);
+}
+
+#[test]
+fn bad_measurements_are_rejected_and_change_nothing() {
+    let mut ex = Explorer::new(ExplorerSettings::default()).unwrap();
+    let good = FootMeasurement {
+        time_s: 0.1,
+        position_W: Vector3::new(0.0, 0.0, 0.1),
+        velocity_W: Vector3::zeros(),
+        force_W: Vector3::zeros(),
+    };
+    assert!(matches!(
+        ex.step(&good),
+        Err(EstimationError::WrongPhase { .. })
+    ));
+    ex.start(Vector3::zeros(), good.position_W, Vector3::z(), 0.0)
+        .unwrap();
+    ex.step(&good).unwrap();
+    let before = ex.clone();
+    let mut bads = Vec::new();
+    for bad in [f64::NAN, f64::INFINITY] {
+        bads.push(FootMeasurement {
+            time_s: bad,
+            ..good
+        });
+        bads.push(FootMeasurement {
+            position_W: Vector3::new(bad, 0.0, 0.0),
+            time_s: 0.2,
+            ..good
+        });
+        bads.push(FootMeasurement {
+            velocity_W: Vector3::new(0.0, bad, 0.0),
+            time_s: 0.2,
+            ..good
+        });
+        bads.push(FootMeasurement {
+            force_W: Vector3::new(0.0, 0.0, bad),
+            time_s: 0.2,
+            ..good
+        });
+    }
+    for b in &bads {
+        assert!(
+            matches!(ex.step(b), Err(EstimationError::NonFinite { .. })),
+            "{b:?}"
+        );
+        assert_eq!(ex, before);
+    }
+    // Time must increase.
+    assert!(matches!(
+        ex.step(&good),
+        Err(EstimationError::TimeNotIncreasing { .. })
+    ));
+    assert_eq!(ex, before);
+    // Bad starts and caps are rejected too.
+    assert!(
+        ex.start(
+            Vector3::new(f64::NAN, 0.0, 0.0),
+            good.position_W,
+            Vector3::z(),
+            0.0
+        )
+        .is_err()
+    );
+    assert!(
+        ex.start(Vector3::zeros(), good.position_W, Vector3::zeros(), 0.0)
+            .is_err()
+    );
+    assert!(ex.set_normal_force_cap(-1.0).is_err());
+    assert!(ex.set_normal_force_cap(f64::NAN).is_err());
+    assert_eq!(ex, before);
+}
+
+#[test]
+fn slide_force_keeps_the_ratio_under_the_cap() {
+    let n = slope_normal(0.25, 0.7);
+    let ground = Ground {
+        normal_left: n,
+        normal_right: n,
+        mu: 0.9,
+    };
+    let mut ex = Explorer::new(settings(
+        NormalCriterion::calibrated(),
+        FrictionStrategy::bisection(),
+    ))
+    .unwrap();
+    let mut foot = Foot {
+        p: Vector3::new(0.0, 0.0, 0.08),
+        v: Vector3::zeros(),
+        f: Vector3::zeros(),
+    };
+    ex.start(Vector3::zeros(), foot.p, Vector3::z(), 0.0)
+        .unwrap();
+    ex.set_normal_force_cap(30.0).unwrap();
+    let mut t = 0.0;
+    let mut checked = 0;
+    while !ex.is_done() {
+        t += DT;
+        assert!(t < 60.0);
+        let ratio = ex.friction().next_ratio();
+        let sliding = ex.phase() == "sliding";
+        let m = FootMeasurement {
+            time_s: t,
+            position_W: foot.p,
+            velocity_W: foot.v,
+            force_W: foot.f,
+        };
+        let cmd = ex.step(&m).unwrap();
+        if sliding && ex.phase() == "sliding" {
+            let en = ex.estimate().normal_W.into_inner();
+            let push = -en.dot(&cmd.force_W);
+            let f_t = (cmd.force_W + en * push).norm();
+            assert!(push <= 30.0 + 1e-9, "normal force {push}");
+            if push > 1e-6 {
+                assert!(
+                    (f_t / push - ratio).abs() < 1e-9,
+                    "ratio {} vs {ratio}",
+                    f_t / push
+                );
+                checked += 1;
+            }
+        }
+        foot.apply(&ground, &cmd);
+    }
+    assert!(checked > 10);
+}
+
+#[test]
+fn settings_round_trip_through_serde_and_reject_bad_values() {
+    let s = ExplorerSettings::default();
+    let json = serde_json::to_string(&s).unwrap();
+    let back: ExplorerSettings = serde_json::from_str(&json).unwrap();
+    assert_eq!(s, back);
+    let mut bad = ExplorerSettings::default();
+    bad.pattern.initial_touches = 2;
+    assert!(Explorer::new(bad).is_err());
+    let mut bad = ExplorerSettings::default();
+    bad.slide.speed_mps = 0.0;
+    assert!(Explorer::new(bad).is_err());
+    let mut bad = ExplorerSettings::default();
+    bad.detector.force_threshold_n = f64::NAN;
+    assert!(Explorer::new(bad).is_err());
+    assert!(serde_json::from_str::<ExplorerSettings>(r#"{"no_such_key": 1}"#).is_err());
+}

@@ -1,0 +1,206 @@
+//! Friction strategies against a synthetic slip oracle.
+
+use haptic_foothold::estimation::synthetic::{SlipOracle, friction_trial};
+use haptic_foothold::estimation::{
+    BisectionFriction, EstimationError, FrictionEstimator, FrictionStrategy, PaperFriction,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+struct Summary {
+    conservative_frac: f64,
+    slides_mean: f64,
+    abs_err_mean: f64,
+}
+
+fn run(strategy: &FrictionStrategy, trials: usize, seed: u64) -> Summary {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut conservative, mut slides, mut err) = (0usize, 0.0, 0.0);
+    for _ in 0..trials {
+        let oracle = SlipOracle {
+            mu_true: rng.random_range(0.2..=1.0),
+            ratio_sigma: 0.01,
+            misdetection: 0.02,
+        };
+        let mut g = ChaCha8Rng::seed_from_u64(rng.random());
+        let mut u = ChaCha8Rng::seed_from_u64(rng.random());
+        let t = friction_trial(
+            strategy,
+            &oracle,
+            &mut || g.sample::<f64, _>(StandardNormal),
+            &mut || u.random::<f64>(),
+        )
+        .unwrap();
+        if t.mu <= oracle.mu_true {
+            conservative += 1;
+        }
+        slides += t.slides as f64;
+        err += (t.mu - oracle.mu_true).abs();
+    }
+    Summary {
+        conservative_frac: conservative as f64 / trials as f64,
+        slides_mean: slides / trials as f64,
+        abs_err_mean: err / trials as f64,
+    }
+}
+
+#[test]
+fn both_strategies_are_conservative_and_bisection_needs_fewer_slides() {
+    let trials = 2000;
+    let paper = run(&FrictionStrategy::paper(), trials, 21);
+    let bisection = run(&FrictionStrategy::bisection(), trials, 21);
+    assert!(
+        paper.conservative_frac >= 0.95,
+        "paper {}",
+        paper.conservative_frac
+    );
+    assert!(
+        bisection.conservative_frac >= 0.95,
+        "bisection {}",
+        bisection.conservative_frac
+    );
+    assert!(
+        bisection.slides_mean < paper.slides_mean,
+        "bisection {} slides, paper {}",
+        bisection.slides_mean,
+        paper.slides_mean
+    );
+    // Conservative but not useless: within a few hundredths of the truth on average.
+    assert!(
+        bisection.abs_err_mean < 0.04,
+        "bisection error {}",
+        bisection.abs_err_mean
+    );
+    assert!(
+        paper.abs_err_mean < 0.06,
+        "paper error {}",
+        paper.abs_err_mean
+    );
+}
+
+#[test]
+fn paper_schedule_steps_down_after_slips_and_updates_beta() {
+    let mut est = FrictionEstimator::new(&FrictionStrategy::paper()).unwrap();
+    assert_eq!(est.next_ratio(), 1.0);
+    est.observe(false).unwrap();
+    assert!((est.next_ratio() - 0.99).abs() < 1e-12);
+    // a = 1, b = 2 now: P(mu* > 0.99) = 1 - I_0.99(1, 2) = 0.01^2.
+    assert!((est.probability_above(0.99) - 1e-4).abs() < 1e-12);
+    est.observe(true).unwrap();
+    // A stick keeps the ratio.
+    assert!((est.next_ratio() - 0.99).abs() < 1e-12);
+}
+
+#[test]
+fn paper_never_probes_below_its_floor() {
+    let s = FrictionStrategy::Paper(PaperFriction {
+        step: 0.3,
+        ..Default::default()
+    });
+    let mut est = FrictionEstimator::new(&s).unwrap();
+    while !est.is_done() {
+        assert!(est.next_ratio() >= 0.2 - 1e-12);
+        est.observe(false).unwrap();
+    }
+    let e = est.estimate();
+    assert!(!e.converged);
+    assert_eq!(e.mu, 0.2);
+}
+
+#[test]
+fn bisection_posterior_brackets_the_truth_without_noise() {
+    let s = FrictionStrategy::Bisection(BisectionFriction {
+        misdetection: 0.0,
+        ..Default::default()
+    });
+    for mu_true in [0.15, 0.33, 0.61, 0.97, 1.3] {
+        let mut est = FrictionEstimator::new(&s).unwrap();
+        while !est.is_done() {
+            let r = est.next_ratio();
+            est.observe(r <= mu_true).unwrap();
+        }
+        let e = est.estimate();
+        assert!(e.converged);
+        assert!(
+            e.mu <= mu_true && mu_true - e.mu < 0.05,
+            "mu* {mu_true}: {e:?}"
+        );
+        assert!(e.confidence >= 0.95 - 1e-9);
+        assert!(e.slides <= 12, "{} slides", e.slides);
+    }
+}
+
+#[test]
+fn observing_after_the_end_is_an_error_and_changes_nothing() {
+    let mut est = FrictionEstimator::new(&FrictionStrategy::bisection()).unwrap();
+    while !est.is_done() {
+        let r = est.next_ratio();
+        est.observe(r <= 0.5).unwrap();
+    }
+    let before = est.clone();
+    assert!(matches!(
+        est.observe(true),
+        Err(EstimationError::WrongPhase { .. })
+    ));
+    assert_eq!(est, before);
+}
+
+#[test]
+fn reset_starts_over() {
+    let mut est = FrictionEstimator::new(&FrictionStrategy::bisection()).unwrap();
+    let fresh = est.clone();
+    est.observe(true).unwrap();
+    est.observe(false).unwrap();
+    est.reset();
+    assert_eq!(est, fresh);
+}
+
+#[test]
+fn out_of_range_strategies_are_rejected() {
+    let bad = [
+        FrictionStrategy::Paper(PaperFriction {
+            step: 0.0,
+            ..Default::default()
+        }),
+        FrictionStrategy::Paper(PaperFriction {
+            confidence: 1.0,
+            ..Default::default()
+        }),
+        FrictionStrategy::Paper(PaperFriction {
+            mu_start: 0.1,
+            ..Default::default()
+        }),
+        FrictionStrategy::Paper(PaperFriction {
+            max_slides: 0,
+            ..Default::default()
+        }),
+        FrictionStrategy::Bisection(BisectionFriction {
+            mu_hi: 0.01,
+            ..Default::default()
+        }),
+        FrictionStrategy::Bisection(BisectionFriction {
+            misdetection: 0.5,
+            ..Default::default()
+        }),
+        FrictionStrategy::Bisection(BisectionFriction {
+            confidence: 1.2,
+            ..Default::default()
+        }),
+        FrictionStrategy::Bisection(BisectionFriction {
+            grid_cells: 2,
+            ..Default::default()
+        }),
+        FrictionStrategy::Bisection(BisectionFriction {
+            ratio_sigma: f64::NAN,
+            ..Default::default()
+        }),
+        FrictionStrategy::Bisection(BisectionFriction {
+            probe_quantile: 0.0,
+            ..Default::default()
+        }),
+    ];
+    for s in bad {
+        assert!(FrictionEstimator::new(&s).is_err(), "{s:?} accepted");
+    }
+}

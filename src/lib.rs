@@ -5,8 +5,8 @@
 
 pub mod estimation;
 pub mod planning;
-pub mod wbc;
 #[cfg(feature = "sim")]
 pub mod sim;
+pub mod wbc;
 
 pub use estimation::{EstimationError, FrictionCone};

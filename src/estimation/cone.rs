@@ -166,7 +166,10 @@ impl FrictionCone {
     pub fn covers_normal(&self, other_normal_W: &Vector3<f64>) -> Result<bool> {
         finite_vec("other normal", other_normal_W)?;
         positive("other normal length", other_normal_W.norm())?;
-        let cos = self.normal_W.dot(&other_normal_W.normalize()).clamp(-1.0, 1.0);
+        let cos = self
+            .normal_W
+            .dot(&other_normal_W.normalize())
+            .clamp(-1.0, 1.0);
         Ok(cos.acos() <= self.angle_error_bound_rad)
     }
 }

@@ -34,7 +34,9 @@ pub enum EstimationError {
         required: usize,
     },
     /// Two contact points are closer than the configured minimum separation.
-    #[error("contacts {first} and {second} are {distance_m} m apart (minimum {min_separation_m} m)")]
+    #[error(
+        "contacts {first} and {second} are {distance_m} m apart (minimum {min_separation_m} m)"
+    )]
     DuplicateContacts {
         /// Index of the first point.
         first: usize,

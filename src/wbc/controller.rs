@@ -1,0 +1,430 @@
+//! The whole-body stance controller: trunk PD to a desired wrench, the stance-force
+//! SOCP, stance torques `tau = -J_iᵀ f_i` plus gravity compensation, swing-foot
+//! Cartesian impedance, and the URDF's torque limits.
+//!
+//! Frames and conventions as in [`crate::wbc::model`]: world W (z up), base B, joint
+//! angles ordered by [`Leg::ALL`] then base to foot.
+
+use nalgebra::{Matrix3, SVector, UnitQuaternion, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+use super::Leg;
+use super::error::{Result, WbcError, finite_all, in_range};
+use super::model::{RobotData, RobotModel, STANDARD_GRAVITY};
+use super::socp::{
+    ExternalForce, StanceContact, StanceForceSettings, StanceForceSolver, StanceForces,
+    StanceProblem, Tracking,
+};
+use crate::estimation::FrictionCone;
+
+/// Settings of the controller. Build with `Default` and change fields;
+/// [`ControllerSettings::validate`] (called by [`Controller::new`]) rejects bad values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerSettings {
+    /// Trunk position stiffness per world axis, N/m. Default `[1500, 1500, 2000]`.
+    pub kp_linear: [f64; 3],
+    /// Trunk velocity damping per world axis, N·s/m. Default `[150, 150, 200]`.
+    pub kd_linear: [f64; 3],
+    /// Trunk orientation stiffness per world axis, N·m/rad. Default `[400, 400, 300]`.
+    pub kp_angular: [f64; 3],
+    /// Trunk angular-velocity damping per world axis, N·m·s/rad. Default `[40, 40, 30]`.
+    pub kd_angular: [f64; 3],
+    /// Fraction of each URDF torque limit (`effort`) the controller may command,
+    /// in `(0, 1]`. Default 1.
+    pub torque_limit_fraction: f64,
+    /// The stance-force SOCP. Default [`StanceForceSettings::default`].
+    pub stance: StanceForceSettings,
+}
+
+impl Default for ControllerSettings {
+    fn default() -> Self {
+        Self {
+            kp_linear: [1500.0, 1500.0, 2000.0],
+            kd_linear: [150.0, 150.0, 200.0],
+            kp_angular: [400.0, 400.0, 300.0],
+            kd_angular: [40.0, 40.0, 30.0],
+            torque_limit_fraction: 1.0,
+            stance: StanceForceSettings::default(),
+        }
+    }
+}
+
+impl ControllerSettings {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`WbcError::NonFinite`] or [`WbcError::OutOfRange`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        let gains = [
+            ("kp_linear", &self.kp_linear),
+            ("kd_linear", &self.kd_linear),
+            ("kp_angular", &self.kp_angular),
+            ("kd_angular", &self.kd_angular),
+        ];
+        for (what, g) in gains {
+            for &x in g {
+                in_range(what, x, 0.0, 1e7, "[0, 1e7]")?;
+            }
+        }
+        in_range(
+            "torque_limit_fraction",
+            self.torque_limit_fraction,
+            1e-6,
+            1.0,
+            "(0, 1]",
+        )?;
+        self.stance.validate()
+    }
+}
+
+/// Where the trunk should be: pose and twist of the base frame B in world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrunkTarget {
+    /// Desired base position, world, m.
+    pub p_WB: Vector3<f64>,
+    /// Desired base orientation.
+    pub R_WB: UnitQuaternion<f64>,
+    /// Desired base linear velocity, world, m/s.
+    pub v_WB: Vector3<f64>,
+    /// Desired base angular velocity, world, rad/s.
+    pub w_WB: Vector3<f64>,
+    /// Feed-forward wrench added to the PD's, about the COM, world: `[N; N·m]`.
+    pub wrench_ff: Vector6<f64>,
+}
+
+impl TrunkTarget {
+    /// Hold a pose still.
+    pub fn hold(p_WB: Vector3<f64>, R_WB: UnitQuaternion<f64>) -> Self {
+        Self {
+            p_WB,
+            R_WB,
+            v_WB: Vector3::zeros(),
+            w_WB: Vector3::zeros(),
+            wrench_ff: Vector6::zeros(),
+        }
+    }
+}
+
+/// Cartesian impedance command of a swing foot, world frame:
+/// `F = K (p_des - p) + D (v_des - v) + f_ff` is the force the foot applies to what it
+/// touches (the ground reaction on the robot is `-F`), realised by `tau = J_legᵀ F`
+/// plus the leg's gravity compensation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwingCommand {
+    /// Desired foot position, world, m.
+    pub p_WF_des: Vector3<f64>,
+    /// Desired foot velocity, world, m/s.
+    pub v_WF_des: Vector3<f64>,
+    /// Stiffness `K`, world axes, N/m (symmetric positive semi-definite in use).
+    pub stiffness: Matrix3<f64>,
+    /// Damping `D`, world axes, N·s/m.
+    pub damping: Matrix3<f64>,
+    /// Feed-forward force the foot applies to the ground, world, N (`-GRF`).
+    pub f_ff_W: Vector3<f64>,
+    /// Whether the foot pushes on the ground (a probing foot): the reaction `-F` then
+    /// enters the stance-force balance as a known external force at the foot.
+    pub pushes_on_ground: bool,
+}
+
+impl SwingCommand {
+    /// A free swing: isotropic stiffness (N/m) and damping (N·s/m), no feed-forward.
+    pub fn impedance(
+        p_WF_des: Vector3<f64>,
+        v_WF_des: Vector3<f64>,
+        stiffness: f64,
+        damping: f64,
+    ) -> Self {
+        Self {
+            p_WF_des,
+            v_WF_des,
+            stiffness: Matrix3::identity() * stiffness,
+            damping: Matrix3::identity() * damping,
+            f_ff_W: Vector3::zeros(),
+            pushes_on_ground: false,
+        }
+    }
+
+    /// Force-only mode: stiffness and damping zero, the foot applies exactly `f_ff_W`
+    /// (N, world) to the ground (used by the haptic explorer while sliding).
+    pub fn force_only(f_ff_W: Vector3<f64>, pushes_on_ground: bool) -> Self {
+        Self {
+            p_WF_des: Vector3::zeros(),
+            v_WF_des: Vector3::zeros(),
+            stiffness: Matrix3::zeros(),
+            damping: Matrix3::zeros(),
+            f_ff_W,
+            pushes_on_ground,
+        }
+    }
+}
+
+/// What one leg does this tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LegCommand {
+    /// The foot stands on a foothold with this friction cone.
+    Stance(FrictionCone),
+    /// The foot swings (or probes) under Cartesian impedance.
+    Swing(SwingCommand),
+}
+
+/// Everything the controller reads in one tick: the robot's state (what a state
+/// estimator and the joint encoders give) and the commands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerInput {
+    /// Base position, world, m.
+    pub p_WB: Vector3<f64>,
+    /// Base orientation.
+    pub R_WB: UnitQuaternion<f64>,
+    /// Base linear velocity, world, m/s.
+    pub v_WB: Vector3<f64>,
+    /// Base angular velocity, world, rad/s.
+    pub w_WB: Vector3<f64>,
+    /// Joint angles, rad.
+    pub q: SVector<f64, 12>,
+    /// Joint rates, rad/s.
+    pub qd: SVector<f64, 12>,
+    /// Trunk target.
+    pub trunk: TrunkTarget,
+    /// Per leg ([`Leg::index`]): stance or swing.
+    pub legs: [LegCommand; 4],
+}
+
+/// What the controller commands and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerOutput {
+    /// Joint torques, N·m, within the torque limits.
+    pub tau: SVector<f64, 12>,
+    /// Which joints were clipped to their limit this tick.
+    pub saturated: [bool; 12],
+    /// The desired wrench about the COM of this tick, world, `[N; N·m]`.
+    pub wrench_des: Vector6<f64>,
+    /// The stance forces of this tick (`None` when the solver failed).
+    pub forces: Option<StanceForces>,
+    /// The known external forces on the robot (probing feet) this tick.
+    pub external: [Option<ExternalForce>; 4],
+    /// True when the SOCP failed and `tau` is the last good command.
+    pub held_last_command: bool,
+    /// The solver error of this tick, if any.
+    pub fault: Option<WbcError>,
+}
+
+impl ControllerOutput {
+    /// Whether any joint torque was clipped.
+    pub fn any_saturated(&self) -> bool {
+        self.saturated.iter().any(|&s| s)
+    }
+}
+
+/// The controller: owns the model, its workspace and the SOCP solver, all set up once;
+/// [`Controller::step`] allocates nothing.
+#[derive(Debug)]
+pub struct Controller {
+    model: RobotModel,
+    data: RobotData,
+    solver: StanceForceSolver,
+    settings: ControllerSettings,
+    tau_max: SVector<f64, 12>,
+    last_good: Option<SVector<f64, 12>>,
+    output: ControllerOutput,
+}
+
+impl Controller {
+    /// Builds the controller for a model.
+    ///
+    /// # Errors
+    /// The errors of [`ControllerSettings::validate`] and [`StanceForceSolver::new`].
+    pub fn new(model: RobotModel, settings: ControllerSettings) -> Result<Self> {
+        settings.validate()?;
+        let solver = StanceForceSolver::new(settings.stance.clone())?;
+        let tau_max = model.effort_limits() * settings.torque_limit_fraction;
+        let data = model.make_data();
+        Ok(Self {
+            model,
+            data,
+            solver,
+            settings,
+            tau_max,
+            last_good: None,
+            output: ControllerOutput {
+                tau: SVector::zeros(),
+                saturated: [false; 12],
+                wrench_des: Vector6::zeros(),
+                forces: None,
+                external: [None; 4],
+                held_last_command: false,
+                fault: None,
+            },
+        })
+    }
+
+    /// The robot model.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The kinematics of the last tick.
+    pub fn data(&self) -> &RobotData {
+        &self.data
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &ControllerSettings {
+        &self.settings
+    }
+
+    /// Torque limits in use, N·m.
+    pub fn torque_limits(&self) -> &SVector<f64, 12> {
+        &self.tau_max
+    }
+
+    /// The desired wrench about the COM from the trunk PD (gravity included), world,
+    /// `[N; N·m]`, for the state and target given, using the COM in `self.data()`.
+    fn trunk_wrench(&self, input: &ControllerInput) -> Vector6<f64> {
+        let s = &self.settings;
+        let t = &input.trunk;
+        let m = self.model.total_mass();
+        let e_p = t.p_WB - input.p_WB;
+        let e_v = t.v_WB - input.v_WB;
+        let e_R = (t.R_WB * input.R_WB.inverse()).scaled_axis();
+        let e_w = t.w_WB - input.w_WB;
+        let mut w = t.wrench_ff;
+        for k in 0..3 {
+            w[k] += s.kp_linear[k] * e_p[k] + s.kd_linear[k] * e_v[k];
+            w[3 + k] += s.kp_angular[k] * e_R[k] + s.kd_angular[k] * e_w[k];
+        }
+        w[2] += m * STANDARD_GRAVITY;
+        w
+    }
+
+    /// One control tick.
+    ///
+    /// # Errors
+    /// [`WbcError::NonFinite`] for NaN or infinite input (the controller is then
+    /// unchanged), and the solver's error when it fails before any good command exists.
+    /// A solver failure after a good command is not an error: the output then holds the
+    /// last good torques, with `held_last_command` set and `fault` naming the failure.
+    pub fn step(&mut self, input: &ControllerInput) -> Result<&ControllerOutput> {
+        finite_all("base linear velocity", input.v_WB.iter())?;
+        finite_all("base angular velocity", input.w_WB.iter())?;
+        finite_all("joint rates", input.qd.iter())?;
+        let t = &input.trunk;
+        finite_all(
+            "trunk target",
+            t.p_WB
+                .iter()
+                .chain(t.R_WB.coords.iter())
+                .chain(t.v_WB.iter())
+                .chain(t.w_WB.iter())
+                .chain(t.wrench_ff.iter()),
+        )?;
+        for cmd in &input.legs {
+            if let LegCommand::Swing(sc) = cmd {
+                finite_all(
+                    "swing command",
+                    sc.p_WF_des
+                        .iter()
+                        .chain(sc.v_WF_des.iter())
+                        .chain(sc.stiffness.iter())
+                        .chain(sc.damping.iter())
+                        .chain(sc.f_ff_W.iter()),
+                )?;
+            }
+        }
+        // Kinematics (validates the pose and angles before writing anything).
+        self.model
+            .update(&mut self.data, &input.p_WB, &input.R_WB, &input.q)?;
+
+        let wrench_des = self.trunk_wrench(input);
+        let mut tau = SVector::<f64, 12>::zeros();
+        let mut contacts = [None; 4];
+        let mut external = [None; 4];
+        let mut ext_list = [ExternalForce {
+            p_W: Vector3::zeros(),
+            f_W: Vector3::zeros(),
+        }; 4];
+        let mut n_ext = 0;
+        for leg in Leg::ALL {
+            let i = leg.index();
+            let p_WF = *self.data.foot_position(leg);
+            match &input.legs[i] {
+                LegCommand::Stance(cone) => {
+                    contacts[i] = Some(StanceContact { p_WF, cone: *cone });
+                }
+                LegCommand::Swing(sc) => {
+                    let J = self.data.foot_jacobian(leg);
+                    let qd_leg = input.qd.fixed_rows::<3>(3 * i).into_owned();
+                    let v_WF = input.v_WB + input.w_WB.cross(&(p_WF - input.p_WB)) + J * qd_leg;
+                    let F = sc.stiffness * (sc.p_WF_des - p_WF)
+                        + sc.damping * (sc.v_WF_des - v_WF)
+                        + sc.f_ff_W;
+                    let tau_leg = J.transpose() * F + self.data.gravity_torques(leg);
+                    tau.fixed_rows_mut::<3>(3 * i).copy_from(&tau_leg);
+                    if sc.pushes_on_ground {
+                        let e = ExternalForce { p_W: p_WF, f_W: -F };
+                        external[i] = Some(e);
+                        ext_list[n_ext] = e;
+                        n_ext += 1;
+                    }
+                }
+            }
+        }
+        let any_stance = contacts.iter().any(Option::is_some);
+        let forces = if any_stance {
+            let problem = StanceProblem {
+                contacts,
+                p_WCom: *self.data.com(),
+                wrench_des,
+                external: &ext_list[..n_ext],
+                tracking: Tracking::LeastSquares,
+            };
+            match self.solver.solve(&problem) {
+                Ok(f) => Some(f),
+                Err(e) => {
+                    let Some(last) = self.last_good else {
+                        return Err(e);
+                    };
+                    let out = &mut self.output;
+                    out.tau = last;
+                    out.saturated = [false; 12];
+                    out.wrench_des = wrench_des;
+                    out.forces = None;
+                    out.external = external;
+                    out.held_last_command = true;
+                    out.fault = Some(e);
+                    return Ok(&self.output);
+                }
+            }
+        } else {
+            None
+        };
+        if let Some(sol) = &forces {
+            for leg in Leg::ALL {
+                let i = leg.index();
+                if contacts[i].is_some() {
+                    let tau_leg = -(self.data.foot_jacobian(leg).transpose() * sol.force(leg))
+                        + self.data.gravity_torques(leg);
+                    tau.fixed_rows_mut::<3>(3 * i).copy_from(&tau_leg);
+                }
+            }
+        }
+        let mut saturated = [false; 12];
+        for j in 0..12 {
+            let lim = self.tau_max[j];
+            if tau[j] > lim || tau[j] < -lim {
+                saturated[j] = true;
+                tau[j] = tau[j].clamp(-lim, lim);
+            }
+        }
+        self.last_good = Some(tau);
+        let out = &mut self.output;
+        out.tau = tau;
+        out.saturated = saturated;
+        out.wrench_des = wrench_des;
+        out.forces = forces;
+        out.external = external;
+        out.held_last_command = false;
+        out.fault = None;
+        Ok(&self.output)
+    }
+}

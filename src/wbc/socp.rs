@@ -1,0 +1,630 @@
+//! The stance-force SOCP, solved with clarabel.
+//!
+//! Unknowns: the ground reaction forces `f = [f_LF; f_RF; f_LH; f_RH]` (N, world frame,
+//! on the robot). With `r_i = p_i - p_Com` and `G = [I I I I; [r_1]x ... [r_4]x]` (6×12)
+//! the problem is
+//!
+//! ```text
+//! minimise   ½ ||G f - w||²_W + ½ eps ||f||²              (Tracking::LeastSquares)
+//!   or       ½ eps ||f||²   subject to  G f = w           (Tracking::Exact)
+//! subject to f_i in its friction cone:  ||f_i - (n_i·f_i) n_i|| <= mu_i n_i·f_i
+//!            f_min <= n_i·f_i <= f_max                     (stance foot i)
+//!            f_i = 0                                       (swing foot i)
+//! ```
+//!
+//! where `w = w_des - w_ext` is the desired wrench about the COM minus that of the known
+//! external forces. Each friction cone is one 3-dim second-order cone
+//! `-[mu nᵀ; t1ᵀ; t2ᵀ] f_i + s = 0` (scalar first), with the tangents of the cone's
+//! surface frame. [`FrictionModel::InscribedPyramid`] replaces it by the 4 faces
+//! `|t_k·f| <= (mu/√2) n·f` (the pyramid whose edges touch the cone) for comparison.
+//!
+//! **Slack formulation.** The least-squares cost is written with 6 extra unknowns
+//! `y = W^½ (G f - w)` bound by equality rows, so that the cost is `½ ||y||² + ½ eps ||f||²`
+//! without the constant `½ wᵀ W w`. clarabel's relative duality gap is measured against
+//! the cost; with the constant in it, the gap tolerance is reached while the internal
+//! (squeeze) forces, which only the small `eps` term fixes, are still off by ~0.3 N.
+//! Without it, and with the gap tolerance of [`StanceForceSettings::tol_gap`], they are
+//! right to well below 1e-3 N (tested against the closed-form solution).
+//!
+//! **Set up once.** One clarabel solver per tracking mode is built in
+//! [`StanceForceSolver::new`], with presolve and verbose off and a fixed sparsity
+//! pattern: every foot keeps its rows whether it is in stance or not (a swing foot's
+//! force is forced to zero by its bounds, and its columns of `G` are zero). Each
+//! [`StanceForceSolver::solve`] only rewrites the values of `A` and `b`.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+use super::Leg;
+use super::csc::{CscLayout, Emitter};
+use super::error::{Result, WbcError, finite_all, in_range};
+use crate::estimation::FrictionCone;
+
+/// Which friction coefficient the SOCP uses for a cone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum ConeMode {
+    /// The cone's coefficient as it is.
+    Nominal,
+    /// The shrunk coefficient `tan(atan(mu) - delta)` of [`FrictionCone::shrunk_mu`]:
+    /// the force is then inside every cone whose normal is within the cone's angle-error
+    /// bound `delta` of the estimate and whose coefficient is at least `mu`.
+    #[default]
+    Shrunk,
+}
+
+/// How friction is modelled in the SOCP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum FrictionModel {
+    /// The exact (round) Coulomb cone, one second-order cone per foot.
+    #[default]
+    Cone,
+    /// The 4-sided pyramid inscribed in the cone (linear constraints), the model of the
+    /// open-source controllers; for comparison.
+    InscribedPyramid,
+}
+
+/// How the desired wrench is tracked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Tracking {
+    /// Weighted least squares: the closest wrench the cones allow.
+    #[default]
+    LeastSquares,
+    /// A hard request `G f = w`: a wrench the cones and bounds cannot produce is
+    /// reported as [`WbcError::Infeasible`].
+    Exact,
+}
+
+/// Settings of the stance-force SOCP. Build with `Default` and change fields;
+/// [`StanceForceSettings::validate`] (called by [`StanceForceSolver::new`]) rejects bad
+/// values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StanceForceSettings {
+    /// Diagonal of the wrench weight `W`: 3 force rows (1/N²) then 3 torque rows about
+    /// the COM (1/(N·m)²). Default `[1, 1, 1, 10, 10, 10]`.
+    pub wrench_weights: [f64; 6],
+    /// Regularisation `eps` of `½ eps ||f||²`, 1/N²; it picks the smallest internal
+    /// (squeeze) forces among those giving the same wrench. Default `1e-7`.
+    pub regularization: f64,
+    /// Smallest normal force of a stance foot, N. Default 1.
+    pub min_normal_force_n: f64,
+    /// Largest normal force of a stance foot, N. Default 1000.
+    pub max_normal_force_n: f64,
+    /// Nominal or shrunk friction coefficients. Default [`ConeMode::Shrunk`].
+    pub cone_mode: ConeMode,
+    /// Cone or inscribed pyramid. Default [`FrictionModel::Cone`].
+    pub friction_model: FrictionModel,
+    /// clarabel's absolute and relative duality-gap tolerance (dimensionless). Default 1e-10.
+    pub tol_gap: f64,
+    /// clarabel's feasibility tolerance (dimensionless). Default 1e-10.
+    pub tol_feas: f64,
+    /// clarabel's iteration limit. Default 50.
+    pub max_iterations: u32,
+    /// Post-check: largest accepted cone or bound violation relative to `max(|f_i|, 1 N)`.
+    /// Default 1e-7.
+    pub max_violation_rel: f64,
+    /// Post-check of [`Tracking::Exact`]: largest accepted `||G f - w|| / max(||w||, 1)`.
+    /// Default 1e-6.
+    pub exact_residual_rel: f64,
+}
+
+impl Default for StanceForceSettings {
+    fn default() -> Self {
+        Self {
+            wrench_weights: [1.0, 1.0, 1.0, 10.0, 10.0, 10.0],
+            regularization: 1e-7,
+            min_normal_force_n: 1.0,
+            max_normal_force_n: 1000.0,
+            cone_mode: ConeMode::Shrunk,
+            friction_model: FrictionModel::Cone,
+            tol_gap: 1e-10,
+            tol_feas: 1e-10,
+            max_iterations: 50,
+            max_violation_rel: 1e-7,
+            exact_residual_rel: 1e-6,
+        }
+    }
+}
+
+impl StanceForceSettings {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`WbcError::NonFinite`] or [`WbcError::OutOfRange`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        for &w in &self.wrench_weights {
+            in_range("wrench_weights", w, 1e-12, 1e12, "[1e-12, 1e12]")?;
+        }
+        in_range(
+            "regularization",
+            self.regularization,
+            1e-12,
+            1e6,
+            "[1e-12, 1e6]",
+        )?;
+        in_range(
+            "min_normal_force_n",
+            self.min_normal_force_n,
+            0.0,
+            1e6,
+            "[0, 1e6] N",
+        )?;
+        in_range(
+            "max_normal_force_n",
+            self.max_normal_force_n,
+            self.min_normal_force_n.max(1e-6),
+            1e7,
+            "(max(min_normal_force_n, 0), 1e7] N",
+        )?;
+        in_range("tol_gap", self.tol_gap, 1e-14, 1e-3, "[1e-14, 1e-3]")?;
+        in_range("tol_feas", self.tol_feas, 1e-14, 1e-3, "[1e-14, 1e-3]")?;
+        in_range(
+            "max_iterations",
+            f64::from(self.max_iterations),
+            1.0,
+            1e4,
+            "[1, 10000]",
+        )?;
+        in_range(
+            "max_violation_rel",
+            self.max_violation_rel,
+            0.0,
+            1.0,
+            "[0, 1]",
+        )?;
+        in_range(
+            "exact_residual_rel",
+            self.exact_residual_rel,
+            0.0,
+            1.0,
+            "[0, 1]",
+        )?;
+        Ok(())
+    }
+}
+
+/// A stance foot: where it is and the friction cone of its foothold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StanceContact {
+    /// Contact point in world, m.
+    pub p_WF: Vector3<f64>,
+    /// The foothold's cone (normal in world).
+    pub cone: FrictionCone,
+}
+
+/// A known force on the robot (e.g. the ground's reaction to a probing foot).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExternalForce {
+    /// Where it acts, world, m.
+    pub p_W: Vector3<f64>,
+    /// The force on the robot, world, N.
+    pub f_W: Vector3<f64>,
+}
+
+/// One tick's stance-force problem.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StanceProblem<'a> {
+    /// The stance feet, indexed by [`Leg::index`]; `None` for a swing foot.
+    pub contacts: [Option<StanceContact>; 4],
+    /// Centre of mass, world, m (the moment point of the wrench).
+    pub p_WCom: Vector3<f64>,
+    /// Desired total wrench on the robot from the ground and the known external forces,
+    /// about the COM, world frame: `[force (N); torque (N·m)]`.
+    pub wrench_des: Vector6<f64>,
+    /// Known external forces on the robot (their wrench is subtracted from the request).
+    pub external: &'a [ExternalForce],
+    /// Least squares or a hard request.
+    pub tracking: Tracking,
+}
+
+/// The solution of one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StanceForces {
+    /// Ground reaction force on the robot at each foot, world, N (exactly zero for a
+    /// swing foot).
+    pub f_W: [Vector3<f64>; 4],
+    /// The friction coefficient used for each stance foot (nominal or shrunk; 0 for swing).
+    pub mu_used: [f64; 4],
+    /// `G f + w_ext - w_des`: what the forces miss of the request, `[N; N·m]`.
+    pub wrench_residual: Vector6<f64>,
+    /// clarabel's status (`Solved` or `AlmostSolved`).
+    pub status: SolverStatus,
+    /// Interior-point iterations.
+    pub iterations: u32,
+}
+
+impl StanceForces {
+    /// The force of `leg`, N.
+    pub fn force(&self, leg: Leg) -> &Vector3<f64> {
+        &self.f_W[leg.index()]
+    }
+}
+
+/// Rows: equality rows first, then bounds (2 per foot), then pyramid faces (4 per
+/// foot, pyramid model only), then the second-order cones (3 per foot, cone model only).
+const EQ_ROWS: usize = 6;
+const BOUND_ROW0: usize = EQ_ROWS;
+const FACE_ROW0: usize = BOUND_ROW0 + 8;
+
+/// The values of one tick, in the solver's terms.
+#[derive(Debug, Clone, Copy)]
+struct TickValues {
+    /// Per foot: normal, tangents, coefficient, `r = p - p_Com`, stance flag.
+    n: [Vector3<f64>; 4],
+    t1: [Vector3<f64>; 4],
+    t2: [Vector3<f64>; 4],
+    mu: [f64; 4],
+    r: [Vector3<f64>; 4],
+    stance: [bool; 4],
+    /// The wrench the ground forces must produce, `w_des - w_ext`.
+    w: Vector6<f64>,
+}
+
+impl TickValues {
+    fn nominal() -> Self {
+        let r = [
+            Vector3::new(0.3, 0.2, -0.45),
+            Vector3::new(0.3, -0.2, -0.45),
+            Vector3::new(-0.3, 0.2, -0.45),
+            Vector3::new(-0.3, -0.2, -0.45),
+        ];
+        Self {
+            n: [Vector3::z(); 4],
+            t1: [Vector3::x(); 4],
+            t2: [Vector3::y(); 4],
+            mu: [0.7; 4],
+            r,
+            stance: [true; 4],
+            w: Vector6::new(0.0, 0.0, 350.0, 0.0, 0.0, 0.0),
+        }
+    }
+}
+
+/// One clarabel problem (one tracking mode), set up once.
+struct Qp {
+    solver: DefaultSolver<f64>,
+    a: CscLayout,
+    b: Vec<f64>,
+    tracking: Tracking,
+}
+
+impl std::fmt::Debug for Qp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Qp")
+            .field("tracking", &self.tracking)
+            .field("nnz_A", &self.a.len())
+            .field("m", &self.b.len())
+            .finish()
+    }
+}
+
+impl Qp {
+    fn num_vars(tracking: Tracking) -> usize {
+        match tracking {
+            Tracking::LeastSquares => 18,
+            Tracking::Exact => 12,
+        }
+    }
+
+    fn num_rows(model: FrictionModel) -> usize {
+        match model {
+            FrictionModel::Cone => FACE_ROW0 + 12,
+            FrictionModel::InscribedPyramid => FACE_ROW0 + 16,
+        }
+    }
+
+    fn new(settings: &StanceForceSettings, tracking: Tracking) -> Result<Self> {
+        let n = Self::num_vars(tracking);
+        let m = Self::num_rows(settings.friction_model);
+        let v = TickValues::nominal();
+        let mut rec = Emitter::Record(Vec::new());
+        emit_A(settings, tracking, &v, &mut rec);
+        let entries = match rec {
+            Emitter::Record(e) => e,
+            Emitter::Write { .. } => Vec::new(),
+        };
+        let (A, a) = CscLayout::build(m, n, &entries);
+        let mut b = vec![0.0; m];
+        fill_b(settings, tracking, &v, &mut b);
+        // P: eps on the forces, 1 on the slacks y (upper triangle: diagonal only).
+        let eps = settings.regularization;
+        let P = CscMatrix::new(
+            n,
+            n,
+            (0..=n).collect(),
+            (0..n).collect(),
+            (0..n).map(|i| if i < 12 { eps } else { 1.0 }).collect(),
+        );
+        let q = vec![0.0; n];
+        let mut cones = vec![SupportedConeT::ZeroConeT(EQ_ROWS)];
+        match settings.friction_model {
+            FrictionModel::Cone => {
+                cones.push(SupportedConeT::NonnegativeConeT(8));
+                cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(3), 4));
+            }
+            FrictionModel::InscribedPyramid => cones.push(SupportedConeT::NonnegativeConeT(8 + 16)),
+        }
+        let cs: DefaultSettings<f64> = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .tol_gap_abs(settings.tol_gap)
+            .tol_gap_rel(settings.tol_gap)
+            .tol_feas(settings.tol_feas)
+            .max_iter(settings.max_iterations)
+            .build()
+            .map_err(|e| WbcError::SolverSetup {
+                message: e.to_string(),
+            })?;
+        let solver =
+            DefaultSolver::new(&P, &q, &A, &b, &cones, cs).map_err(|e| WbcError::SolverSetup {
+                message: e.to_string(),
+            })?;
+        if !solver.is_data_update_allowed() {
+            return Err(WbcError::SolverSetup {
+                message: "clarabel does not allow data updates".to_string(),
+            });
+        }
+        Ok(Self {
+            solver,
+            a,
+            b,
+            tracking,
+        })
+    }
+
+    fn solve(
+        &mut self,
+        settings: &StanceForceSettings,
+        v: &TickValues,
+    ) -> Result<(SolverStatus, u32)> {
+        let mut w = self.a.writer();
+        emit_A(settings, self.tracking, v, &mut w);
+        let count = w.count();
+        if count != self.a.len() {
+            return Err(WbcError::SolverSetup {
+                message: format!(
+                    "internal: {count} entries emitted, pattern has {}",
+                    self.a.len()
+                ),
+            });
+        }
+        fill_b(settings, self.tracking, v, &mut self.b);
+        let err = |e: clarabel::solver::DataUpdateError| WbcError::SolverSetup {
+            message: e.to_string(),
+        };
+        self.solver.update_A(&self.a.nzval).map_err(err)?;
+        self.solver.update_b(&self.b).map_err(err)?;
+        self.solver.solve();
+        Ok((self.solver.solution.status, self.solver.solution.iterations))
+    }
+}
+
+/// Emits the entries of `A` (always the same pattern, in the same order).
+#[allow(non_snake_case)]
+fn emit_A(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e: &mut Emitter<'_>) {
+    let sw: [f64; 6] = match tracking {
+        Tracking::LeastSquares => settings.wrench_weights.map(f64::sqrt),
+        Tracking::Exact => [1.0; 6],
+    };
+    for i in 0..4 {
+        let col = 3 * i;
+        let (r, on) = (v.r[i], if v.stance[i] { 1.0 } else { 0.0 });
+        // Columns of G for f_i: force rows identity, torque rows [r]x.
+        // [r]x e_x = (0, rz, -ry), e_y -> (-rz, 0, rx), e_z -> (ry, -rx, 0).
+        e.push(0, col, sw[0] * on);
+        e.push(4, col, sw[4] * r.z * on);
+        e.push(5, col, -sw[5] * r.y * on);
+        e.push(1, col + 1, sw[1] * on);
+        e.push(3, col + 1, -sw[3] * r.z * on);
+        e.push(5, col + 1, sw[5] * r.x * on);
+        e.push(2, col + 2, sw[2] * on);
+        e.push(3, col + 2, sw[3] * r.y * on);
+        e.push(4, col + 2, -sw[4] * r.x * on);
+        // Bounds: n·f <= f_max, -n·f <= -f_min.
+        for c in 0..3 {
+            e.push(BOUND_ROW0 + 2 * i, col + c, v.n[i][c]);
+            e.push(BOUND_ROW0 + 2 * i + 1, col + c, -v.n[i][c]);
+        }
+        match settings.friction_model {
+            FrictionModel::Cone => {
+                let row = FACE_ROW0 + 3 * i;
+                for c in 0..3 {
+                    e.push(row, col + c, -v.mu[i] * v.n[i][c]);
+                    e.push(row + 1, col + c, -v.t1[i][c]);
+                    e.push(row + 2, col + c, -v.t2[i][c]);
+                }
+            }
+            FrictionModel::InscribedPyramid => {
+                let row = FACE_ROW0 + 4 * i;
+                let k = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2;
+                for c in 0..3 {
+                    let kn = k * v.n[i][c];
+                    e.push(row, col + c, v.t1[i][c] - kn);
+                    e.push(row + 1, col + c, -v.t1[i][c] - kn);
+                    e.push(row + 2, col + c, v.t2[i][c] - kn);
+                    e.push(row + 3, col + c, -v.t2[i][c] - kn);
+                }
+            }
+        }
+    }
+    if tracking == Tracking::LeastSquares {
+        for k in 0..6 {
+            e.push(k, 12 + k, -1.0);
+        }
+    }
+}
+
+/// Writes `b`.
+fn fill_b(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, b: &mut [f64]) {
+    for (k, bk) in b.iter_mut().take(6).enumerate() {
+        let s = match tracking {
+            Tracking::LeastSquares => settings.wrench_weights[k].sqrt(),
+            Tracking::Exact => 1.0,
+        };
+        *bk = s * v.w[k];
+    }
+    for i in 0..4 {
+        let (lo, hi) = if v.stance[i] {
+            (settings.min_normal_force_n, settings.max_normal_force_n)
+        } else {
+            (0.0, 0.0)
+        };
+        b[BOUND_ROW0 + 2 * i] = hi;
+        b[BOUND_ROW0 + 2 * i + 1] = -lo;
+    }
+    for x in b.iter_mut().skip(FACE_ROW0) {
+        *x = 0.0;
+    }
+}
+
+/// The stance-force SOCP with its clarabel solvers, set up once and reused every tick.
+#[derive(Debug)]
+pub struct StanceForceSolver {
+    settings: StanceForceSettings,
+    least_squares: Qp,
+    exact: Qp,
+}
+
+impl StanceForceSolver {
+    /// Validates the settings and sets up both solvers (least squares and exact).
+    ///
+    /// # Errors
+    /// The errors of [`StanceForceSettings::validate`], or [`WbcError::SolverSetup`].
+    pub fn new(settings: StanceForceSettings) -> Result<Self> {
+        settings.validate()?;
+        let least_squares = Qp::new(&settings, Tracking::LeastSquares)?;
+        let exact = Qp::new(&settings, Tracking::Exact)?;
+        Ok(Self {
+            settings,
+            least_squares,
+            exact,
+        })
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &StanceForceSettings {
+        &self.settings
+    }
+
+    /// Solves one tick's problem. Allocates nothing.
+    ///
+    /// # Errors
+    /// [`WbcError::NonFinite`] for bad input; [`WbcError::NoStanceFoot`];
+    /// [`WbcError::ConeTooUncertain`] in [`ConeMode::Shrunk`] for a cone whose bound is
+    /// not below its half-angle; [`WbcError::Infeasible`] or
+    /// [`WbcError::SolverFailed`] for a solver status other than `Solved` or
+    /// `AlmostSolved`; [`WbcError::InaccurateSolution`] when the solution fails the
+    /// post-check. No force is returned with an error.
+    pub fn solve(&mut self, problem: &StanceProblem<'_>) -> Result<StanceForces> {
+        finite_all("COM position", problem.p_WCom.iter())?;
+        finite_all("desired wrench", problem.wrench_des.iter())?;
+        let mut v = TickValues {
+            n: [Vector3::z(); 4],
+            t1: [Vector3::x(); 4],
+            t2: [Vector3::y(); 4],
+            mu: [0.0; 4],
+            r: [Vector3::zeros(); 4],
+            stance: [false; 4],
+            w: problem.wrench_des,
+        };
+        for ext in problem.external {
+            finite_all("external force", ext.f_W.iter().chain(ext.p_W.iter()))?;
+            let r = ext.p_W - problem.p_WCom;
+            v.w.fixed_rows_mut::<3>(0).sub_assign(&ext.f_W);
+            v.w.fixed_rows_mut::<3>(3).sub_assign(&r.cross(&ext.f_W));
+        }
+        for leg in Leg::ALL {
+            let i = leg.index();
+            if let Some(c) = &problem.contacts[i] {
+                finite_all("contact position", c.p_WF.iter())?;
+                let mu = match self.settings.cone_mode {
+                    ConeMode::Nominal => c.cone.mu(),
+                    ConeMode::Shrunk => {
+                        c.cone.shrunk_mu().map_err(|_| WbcError::ConeTooUncertain {
+                            leg,
+                            mu: c.cone.mu(),
+                            delta_rad: c.cone.angle_error_bound(),
+                        })?
+                    }
+                };
+                let R = c.cone.frame();
+                v.t1[i] = R.matrix().column(0).into_owned();
+                v.t2[i] = R.matrix().column(1).into_owned();
+                v.n[i] = c.cone.normal().into_inner();
+                v.mu[i] = mu;
+                v.r[i] = c.p_WF - problem.p_WCom;
+                v.stance[i] = true;
+            }
+        }
+        if !v.stance.iter().any(|&s| s) {
+            return Err(WbcError::NoStanceFoot);
+        }
+        let qp = match problem.tracking {
+            Tracking::LeastSquares => &mut self.least_squares,
+            Tracking::Exact => &mut self.exact,
+        };
+        let (status, iterations) = qp.solve(&self.settings, &v)?;
+        match status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            SolverStatus::PrimalInfeasible
+            | SolverStatus::AlmostPrimalInfeasible
+            | SolverStatus::DualInfeasible
+            | SolverStatus::AlmostDualInfeasible => return Err(WbcError::Infeasible { status }),
+            _ => return Err(WbcError::SolverFailed { status }),
+        }
+        let x = &qp.solver.solution.x;
+        let mut f_W = [Vector3::zeros(); 4];
+        let mut violation: f64 = 0.0;
+        let mut wrench = Vector6::zeros();
+        for i in 0..4 {
+            if !v.stance[i] {
+                continue;
+            }
+            let f = Vector3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+            if !f.iter().all(|c| c.is_finite()) {
+                return Err(WbcError::SolverFailed { status });
+            }
+            let f_n = v.n[i].dot(&f);
+            let f_t = (f - v.n[i] * f_n).norm();
+            let scale = f.norm().max(1.0);
+            let viol = (f_t - v.mu[i] * f_n)
+                .max(self.settings.min_normal_force_n - f_n)
+                .max(f_n - self.settings.max_normal_force_n)
+                .max(0.0)
+                / scale;
+            violation = violation.max(viol);
+            f_W[i] = f;
+            wrench.fixed_rows_mut::<3>(0).add_assign(&f);
+            wrench.fixed_rows_mut::<3>(3).add_assign(&v.r[i].cross(&f));
+        }
+        let residual = wrench - v.w;
+        let rel = residual.norm() / v.w.norm().max(1.0);
+        let residual_bad = problem.tracking == Tracking::Exact
+            && rel.partial_cmp(&self.settings.exact_residual_rel) != Some(std::cmp::Ordering::Less);
+        if violation > self.settings.max_violation_rel || residual_bad || !rel.is_finite() {
+            return Err(WbcError::InaccurateSolution {
+                status,
+                residual: if problem.tracking == Tracking::Exact {
+                    rel
+                } else {
+                    0.0
+                },
+                violation_rel: violation,
+            });
+        }
+        Ok(StanceForces {
+            f_W,
+            mu_used: v.mu,
+            wrench_residual: residual,
+            status,
+            iterations,
+        })
+    }
+}
+
+use std::ops::{AddAssign, SubAssign};

@@ -2,7 +2,7 @@
 //! forward kinematics, total mass and centre of mass against a link-by-link
 //! computation, gravity torques against the gradient of the potential energy — for
 //! the crate's quadruped and for a second, differently built one written here.
-#![allow(non_snake_case)]
+#![allow(non_snake_case, clippy::needless_range_loop)]
 
 mod common;
 

@@ -29,7 +29,8 @@
 //! **Set up once.** One clarabel solver per tracking mode is built in
 //! [`StanceForceSolver::new`], with presolve and verbose off and a fixed sparsity
 //! pattern: every foot keeps its rows whether it is in stance or not (a swing foot's
-//! force is forced to zero by its bounds, and its columns of `G` are zero). Each
+//! columns of `G` are zero and its bounds are `0 <= n·f <= 1 N`, so its optimum is
+//! exactly zero, and zero is what is reported). Each
 //! [`StanceForceSolver::solve`] only rewrites the values of `A` and `b`.
 
 use clarabel::algebra::CscMatrix;
@@ -85,10 +86,10 @@ pub enum Tracking {
 #[serde(default, deny_unknown_fields)]
 pub struct StanceForceSettings {
     /// Diagonal of the wrench weight `W`: 3 force rows (1/N²) then 3 torque rows about
-    /// the COM (1/(N·m)²). Default `[1, 1, 1, 10, 10, 10]`.
+    /// the COM (1/(N·m)²). Default `[10, 10, 10, 100, 100, 100]`.
     pub wrench_weights: [f64; 6],
     /// Regularisation `eps` of `½ eps ||f||²`, 1/N²; it picks the smallest internal
-    /// (squeeze) forces among those giving the same wrench. Default `1e-7`.
+    /// (squeeze) forces among those giving the same wrench. Default `1e-6`.
     pub regularization: f64,
     /// Smallest normal force of a stance foot, N. Default 1.
     pub min_normal_force_n: f64,
@@ -98,14 +99,19 @@ pub struct StanceForceSettings {
     pub cone_mode: ConeMode,
     /// Cone or inscribed pyramid. Default [`FrictionModel::Cone`].
     pub friction_model: FrictionModel,
-    /// clarabel's absolute and relative duality-gap tolerance (dimensionless). Default 1e-10.
+    /// clarabel's absolute and relative duality-gap tolerance (dimensionless). Default
+    /// 1e-8: with the slack formulation and the default `regularization`, squeeze forces
+    /// come out right to ~1e-5 N; 1e-9 and below make clarabel stall
+    /// (`InsufficientProgress`) on some problems with active bounds.
     pub tol_gap: f64,
-    /// clarabel's feasibility tolerance (dimensionless). Default 1e-10.
+    /// clarabel's feasibility tolerance (dimensionless). Default 1e-8.
     pub tol_feas: f64,
     /// clarabel's iteration limit. Default 50.
     pub max_iterations: u32,
-    /// Post-check: largest accepted cone or bound violation relative to `max(|f_i|, 1 N)`.
-    /// Default 1e-7.
+    /// Post-check: largest accepted cone or bound violation of the solver's forces,
+    /// relative to `max(|f_i|, 1 N)`; violations up to this are projected away (the
+    /// returned forces are inside their cones and bounds), larger ones are an error.
+    /// Default 1e-6.
     pub max_violation_rel: f64,
     /// Post-check of [`Tracking::Exact`]: largest accepted `||G f - w|| / max(||w||, 1)`.
     /// Default 1e-6.
@@ -115,16 +121,16 @@ pub struct StanceForceSettings {
 impl Default for StanceForceSettings {
     fn default() -> Self {
         Self {
-            wrench_weights: [1.0, 1.0, 1.0, 10.0, 10.0, 10.0],
-            regularization: 1e-7,
+            wrench_weights: [10.0, 10.0, 10.0, 100.0, 100.0, 100.0],
+            regularization: 1e-6,
             min_normal_force_n: 1.0,
             max_normal_force_n: 1000.0,
             cone_mode: ConeMode::Shrunk,
             friction_model: FrictionModel::Cone,
-            tol_gap: 1e-10,
-            tol_feas: 1e-10,
+            tol_gap: 1e-8,
+            tol_feas: 1e-9,
             max_iterations: 50,
-            max_violation_rel: 1e-7,
+            max_violation_rel: 1e-6,
             exact_residual_rel: 1e-6,
         }
     }
@@ -249,6 +255,8 @@ impl StanceForces {
 const EQ_ROWS: usize = 6;
 const BOUND_ROW0: usize = EQ_ROWS;
 const FACE_ROW0: usize = BOUND_ROW0 + 8;
+/// Upper normal-force bound of a swing foot's (decoupled) rows, N.
+const SWING_MAX_NORMAL_FORCE_N: f64 = 1.0;
 
 /// The values of one tick, in the solver's terms.
 #[derive(Debug, Clone, Copy)]
@@ -469,10 +477,14 @@ fn fill_b(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, b:
         *bk = s * v.w[k];
     }
     for i in 0..4 {
+        // A swing foot: `0 <= n·f <= 1 N`. Its columns of G are zero, so only
+        // `½ eps ||f||²` acts on it and its optimum is exactly zero (reported as such).
+        // The bound `n·f <= 0` would force zero too, but leaves the feasible set without
+        // interior, which stalls the interior-point method.
         let (lo, hi) = if v.stance[i] {
             (settings.min_normal_force_n, settings.max_normal_force_n)
         } else {
-            (0.0, 0.0)
+            (0.0, SWING_MAX_NORMAL_FORCE_N)
         };
         b[BOUND_ROW0 + 2 * i] = hi;
         b[BOUND_ROW0 + 2 * i + 1] = -lo;
@@ -589,15 +601,27 @@ impl StanceForceSolver {
             if !f.iter().all(|c| c.is_finite()) {
                 return Err(WbcError::SolverFailed { status });
             }
+            let (lo, hi) = (
+                self.settings.min_normal_force_n,
+                self.settings.max_normal_force_n,
+            );
             let f_n = v.n[i].dot(&f);
-            let f_t = (f - v.n[i] * f_n).norm();
+            let f_t_W = f - v.n[i] * f_n;
+            let f_t = f_t_W.norm();
             let scale = f.norm().max(1.0);
-            let viol = (f_t - v.mu[i] * f_n)
-                .max(self.settings.min_normal_force_n - f_n)
-                .max(f_n - self.settings.max_normal_force_n)
-                .max(0.0)
-                / scale;
+            let viol = (f_t - v.mu[i] * f_n).max(lo - f_n).max(f_n - hi).max(0.0) / scale;
             violation = violation.max(viol);
+            // Polish: the interior-point solution may sit outside its cone or bounds by
+            // the solver's feasibility tolerance (~1e-7 relative). Project it back, so
+            // that every returned force is inside its cone; a larger violation is
+            // rejected below.
+            let f_n_p = f_n.clamp(lo, hi);
+            let f_t_max = v.mu[i] * f_n_p;
+            let f = if f_t > f_t_max && f_t > 0.0 {
+                v.n[i] * f_n_p + f_t_W * (f_t_max / f_t)
+            } else {
+                v.n[i] * f_n_p + f_t_W
+            };
             f_W[i] = f;
             wrench.fixed_rows_mut::<3>(0).add_assign(&f);
             wrench.fixed_rows_mut::<3>(3).add_assign(&v.r[i].cross(&f));

@@ -1,6 +1,6 @@
 //! Shared fixtures of the wbc tests: an independent link-level forward kinematics of a
 //! URDF (no body folding), a second quadruped URDF, and stance-problem generators.
-#![allow(dead_code, non_snake_case)]
+#![allow(dead_code, non_snake_case, clippy::needless_range_loop)]
 
 use std::collections::HashMap;
 
@@ -213,4 +213,77 @@ pub fn wrench_of(
         }
     }
     w
+}
+
+/// One random stance instance: feet on wedges, cones, and the COM at the origin.
+#[derive(Debug, Clone)]
+pub struct Instance {
+    /// Stance contacts (one `None` for a 3-foot instance).
+    pub contacts: [Option<StanceContact>; 4],
+    /// Centre of mass, m.
+    pub p_WCom: Vector3<f64>,
+}
+
+/// Per-foot random parameters: (tilt rad, azimuth rad, mu, dx, dy, dz m).
+pub type FootParams = (f64, f64, f64, f64, f64, f64);
+
+/// Builds an instance from per-foot parameters, an optional swing leg, and a cone
+/// angle-error bound fraction (delta = frac * atan(mu)).
+pub fn instance(feet: &[FootParams; 4], swing: Option<usize>, delta_frac: f64) -> Instance {
+    let mut contacts = [None; 4];
+    for (i, leg) in Leg::ALL.iter().enumerate() {
+        if swing == Some(i) {
+            continue;
+        }
+        let (tilt, az, mu, dx, dy, dz) = feet[i];
+        let n = tilted_normal(tilt, az);
+        let delta = delta_frac * mu.atan();
+        let cone = FrictionCone::new(n, mu, delta).unwrap();
+        contacts[i] = Some(StanceContact {
+            p_WF: nominal_foot(*leg) + Vector3::new(dx, dy, dz),
+            cone,
+        });
+    }
+    Instance {
+        contacts,
+        p_WCom: Vector3::zeros(),
+    }
+}
+
+/// A force inside `cone` (with coefficient `mu`): normal part `f_n`, tangential part
+/// `rho * mu * f_n` toward azimuth `phi`.
+pub fn force_in_cone(cone: &FrictionCone, mu: f64, f_n: f64, rho: f64, phi: f64) -> Vector3<f64> {
+    let R = cone.frame();
+    let t1 = R.matrix().column(0).into_owned();
+    let t2 = R.matrix().column(1).into_owned();
+    (cone.normal().into_inner() + (t1 * phi.cos() + t2 * phi.sin()) * (rho * mu)) * f_n
+}
+
+/// The proptest strategy of one foot's parameters: wedge tilt up to 0.5 rad in any
+/// direction, mu in [0.2, 1.0], position offsets up to 5 cm.
+pub fn foot_strategy() -> impl proptest::strategy::Strategy<Value = FootParams> {
+    use std::f64::consts::TAU;
+    (
+        0.0..=0.5f64,
+        0.0..TAU,
+        0.2..=1.0f64,
+        -0.05..0.05f64,
+        -0.05..0.05f64,
+        -0.05..0.05f64,
+    )
+}
+
+/// The proptest strategy of a wrench: horizontal forces up to 150 N, vertical 0 to
+/// 700 N, torques up to 60 N m.
+pub fn wrench_strategy() -> impl proptest::strategy::Strategy<Value = Vector6<f64>> {
+    use proptest::prelude::*;
+    (
+        -150.0..150.0f64,
+        -150.0..150.0f64,
+        0.0..700.0f64,
+        -60.0..60.0f64,
+        -60.0..60.0f64,
+        -60.0..60.0f64,
+    )
+        .prop_map(|(a, b, c, d, e, f)| Vector6::new(a, b, c, d, e, f))
 }

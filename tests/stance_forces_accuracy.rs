@@ -1,0 +1,321 @@
+//! Accuracy and behaviour of the stance-force SOCP beyond the zero-slip properties:
+//! internal (squeeze) forces against the closed-form least-squares solution, the
+//! reused solver against a fresh one, swing feet, shrunk-mode and input errors.
+#![allow(non_snake_case, clippy::needless_range_loop)]
+
+mod common;
+
+use common::{force_in_cone, instance, nominal_foot};
+use haptic_foothold::FrictionCone;
+use haptic_foothold::wbc::{
+    ConeMode, Leg, StanceContact, StanceForceSettings, StanceForceSolver, StanceProblem, Tracking,
+    WbcError,
+};
+use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn nominal_settings() -> StanceForceSettings {
+    StanceForceSettings {
+        cone_mode: ConeMode::Nominal,
+        ..Default::default()
+    }
+}
+
+fn random_feet(rng: &mut ChaCha8Rng, max_tilt: f64) -> [common::FootParams; 4] {
+    std::array::from_fn(|_| {
+        (
+            rng.random_range(0.0..max_tilt),
+            rng.random_range(0.0..std::f64::consts::TAU),
+            rng.random_range(0.6..1.0),
+            rng.random_range(-0.05..0.05),
+            rng.random_range(-0.05..0.05),
+            rng.random_range(-0.05..0.05),
+        )
+    })
+}
+
+/// Where no cone or bound is active, the SOCP's answer is the unconstrained weighted
+/// least-squares solution `f = (GᵀWG + eps I)⁻¹ GᵀW w`, computed here with a Cholesky
+/// factorisation. Its internal (squeeze) forces, which only the small `eps` term fixes,
+/// must match to 1e-3 N (DESIGN.md: without the slack formulation they are off by ~0.3 N).
+#[test]
+fn squeeze_forces_match_the_closed_form_to_a_millinewton() {
+    let settings = nominal_settings();
+    let mut solver = StanceForceSolver::new(settings.clone()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let (mut checked, mut worst, mut worst_internal) = (0, 0.0f64, 0.0f64);
+    for trial in 0..400 {
+        let swing = (trial % 2 == 1).then(|| rng.random_range(0..4));
+        let inst = instance(&random_feet(&mut rng, 0.3), swing, 0.0);
+        // A wrench made of mostly normal forces, so that the cones are inactive.
+        let mut f_s = [Vector3::zeros(); 4];
+        for i in 0..4 {
+            if let Some(c) = &inst.contacts[i] {
+                f_s[i] = force_in_cone(
+                    &c.cone,
+                    c.cone.mu(),
+                    rng.random_range(40.0..150.0),
+                    rng.random_range(0.0..0.3),
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                );
+            }
+        }
+        let w = common::wrench_of(&inst.contacts, &f_s, &inst.p_WCom);
+        // Closed form over the stance feet.
+        let mut G = SMatrix::<f64, 6, 12>::zeros();
+        for i in 0..4 {
+            if let Some(c) = &inst.contacts[i] {
+                G.fixed_view_mut::<3, 3>(0, 3 * i)
+                    .copy_from(&Matrix3::identity());
+                G.fixed_view_mut::<3, 3>(3, 3 * i)
+                    .copy_from(&(c.p_WF - inst.p_WCom).cross_matrix());
+            }
+        }
+        let W = SMatrix::<f64, 6, 6>::from_diagonal(&Vector6::from(settings.wrench_weights));
+        let H =
+            G.transpose() * W * G + SMatrix::<f64, 12, 12>::identity() * settings.regularization;
+        let f_cf = H.cholesky().unwrap().solve(&(G.transpose() * W * w));
+        // Keep the trials where the closed form is strictly inside every cone and bound.
+        let inactive = (0..4).all(|i| match &inst.contacts[i] {
+            None => true,
+            Some(c) => {
+                let f = f_cf.fixed_rows::<3>(3 * i).into_owned();
+                let f_n = c.cone.normal().dot(&f);
+                c.cone.margin(&f) > 1.0
+                    && f_n > settings.min_normal_force_n + 1.0
+                    && f_n < settings.max_normal_force_n - 1.0
+            }
+        });
+        if !inactive {
+            continue;
+        }
+        let sol = solver
+            .solve(&StanceProblem {
+                contacts: inst.contacts,
+                p_WCom: inst.p_WCom,
+                wrench_des: w,
+                external: &[],
+                tracking: Tracking::LeastSquares,
+            })
+            .unwrap();
+        let mut f_socp = SMatrix::<f64, 12, 1>::zeros();
+        for i in 0..4 {
+            f_socp.fixed_rows_mut::<3>(3 * i).copy_from(&sol.f_W[i]);
+        }
+        let err = (f_socp - f_cf).amax();
+        // The internal part: the component in the null space of G.
+        let P_null = SMatrix::<f64, 12, 12>::identity() - G.pseudo_inverse(1e-12).unwrap() * G;
+        let err_internal = (P_null * (f_socp - f_cf)).amax();
+        worst = worst.max(err);
+        worst_internal = worst_internal.max(err_internal);
+        checked += 1;
+    }
+    println!(
+        "squeeze check: {checked} trials, worst force error {worst:.3e} N, worst internal-force error {worst_internal:.3e} N"
+    );
+    assert!(
+        checked >= 150,
+        "only {checked} trials with inactive constraints"
+    );
+    assert!(worst < 1e-3, "worst force error {worst:e} N");
+    assert!(worst_internal < 1e-3);
+}
+
+/// The solver is set up once; updating its values must give the same answer as a
+/// solver freshly set up for each problem, whatever came before (stance sets change).
+#[test]
+fn reused_solver_matches_a_fresh_one() {
+    let mut reused = StanceForceSolver::new(StanceForceSettings::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for trial in 0..60 {
+        let swing = (trial % 3 != 0).then(|| rng.random_range(0..4));
+        let inst = instance(&random_feet(&mut rng, 0.5), swing, 0.1);
+        let w = Vector6::new(
+            rng.random_range(-80.0..80.0),
+            rng.random_range(-80.0..80.0),
+            rng.random_range(100.0..500.0),
+            rng.random_range(-30.0..30.0),
+            rng.random_range(-30.0..30.0),
+            rng.random_range(-30.0..30.0),
+        );
+        for tracking in [Tracking::LeastSquares, Tracking::Exact] {
+            let pb = StanceProblem {
+                contacts: inst.contacts,
+                p_WCom: inst.p_WCom,
+                wrench_des: w,
+                external: &[],
+                tracking,
+            };
+            let a = reused.solve(&pb);
+            let b = StanceForceSolver::new(StanceForceSettings::default())
+                .unwrap()
+                .solve(&pb);
+            match (a, b) {
+                (Ok(a), Ok(b)) => {
+                    for i in 0..4 {
+                        assert!(
+                            (a.f_W[i] - b.f_W[i]).amax() < 1e-3,
+                            "{:?} vs {:?}",
+                            a.f_W[i],
+                            b.f_W[i]
+                        );
+                    }
+                }
+                (Err(a), Err(b)) => {
+                    assert_eq!(std::mem::discriminant(&a), std::mem::discriminant(&b))
+                }
+                (a, b) => panic!("reused {a:?} vs fresh {b:?}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn swing_feet_get_exactly_zero_and_two_feet_work() {
+    let mut solver = StanceForceSolver::new(nominal_settings()).unwrap();
+    let mut contacts = [None; 4];
+    for leg in [Leg::LeftFront, Leg::RightHind] {
+        contacts[leg.index()] = Some(StanceContact {
+            p_WF: nominal_foot(leg),
+            cone: FrictionCone::exact(Vector3::z(), 0.7).unwrap(),
+        });
+    }
+    // A diagonal pair can hold the weight with the COM on the diagonal.
+    let w = Vector6::new(0.0, 0.0, 343.35, 0.0, 0.0, 0.0);
+    let sol = solver
+        .solve(&StanceProblem {
+            contacts,
+            p_WCom: Vector3::zeros(),
+            wrench_des: w,
+            external: &[],
+            tracking: Tracking::Exact,
+        })
+        .unwrap();
+    assert_eq!(sol.f_W[Leg::RightFront.index()], Vector3::zeros());
+    assert_eq!(sol.f_W[Leg::LeftHind.index()], Vector3::zeros());
+    assert!(
+        (sol.f_W[0].z - 343.35 / 2.0).abs() < 1e-3 && (sol.f_W[3].z - 343.35 / 2.0).abs() < 1e-3
+    );
+    assert!(sol.wrench_residual.norm() < 1e-4);
+}
+
+#[test]
+fn known_external_force_is_balanced() {
+    // The probing foot pushes 60 N down on the ground: the ground pushes 60 N up on the
+    // robot there, so the three stance feet carry m g - 60 N.
+    let mut solver = StanceForceSolver::new(nominal_settings()).unwrap();
+    let mut contacts = [None; 4];
+    for leg in [Leg::LeftFront, Leg::LeftHind, Leg::RightHind] {
+        contacts[leg.index()] = Some(StanceContact {
+            p_WF: nominal_foot(leg),
+            cone: FrictionCone::exact(Vector3::z(), 0.7).unwrap(),
+        });
+    }
+    let p_probe = nominal_foot(Leg::RightFront) + Vector3::new(0.05, 0.0, 0.0);
+    let ext = [haptic_foothold::wbc::ExternalForce {
+        p_W: p_probe,
+        f_W: Vector3::new(0.0, 0.0, 60.0),
+    }];
+    let p_WCom = Vector3::new(-0.05, 0.04, 0.0);
+    let w = Vector6::new(0.0, 0.0, 343.35, 0.0, 0.0, 0.0);
+    let sol = solver
+        .solve(&StanceProblem {
+            contacts,
+            p_WCom,
+            wrench_des: w,
+            external: &ext,
+            tracking: Tracking::Exact,
+        })
+        .unwrap();
+    let total: Vector3<f64> = sol.f_W.iter().sum();
+    assert!((total.z - (343.35 - 60.0)).abs() < 1e-4, "{total}");
+    let mut torque = (p_probe - p_WCom).cross(&ext[0].f_W);
+    for i in 0..4 {
+        if let Some(c) = &contacts[i] {
+            torque += (c.p_WF - p_WCom).cross(&sol.f_W[i]);
+        }
+    }
+    assert!(torque.norm() < 1e-4, "{torque}");
+}
+
+#[test]
+fn too_uncertain_cone_is_an_error_in_shrunk_mode_only() {
+    let mut shrunk = StanceForceSolver::new(StanceForceSettings::default()).unwrap();
+    let mut nominal = StanceForceSolver::new(nominal_settings()).unwrap();
+    let mut contacts = [None; 4];
+    for leg in Leg::ALL {
+        let delta = if leg == Leg::LeftHind {
+            0.6f64.atan() + 0.01
+        } else {
+            0.05
+        };
+        contacts[leg.index()] = Some(StanceContact {
+            p_WF: nominal_foot(leg),
+            cone: FrictionCone::new(Vector3::z(), 0.6, delta).unwrap(),
+        });
+    }
+    let pb = StanceProblem {
+        contacts,
+        p_WCom: Vector3::zeros(),
+        wrench_des: Vector6::new(0.0, 0.0, 343.0, 0.0, 0.0, 0.0),
+        external: &[],
+        tracking: Tracking::LeastSquares,
+    };
+    assert!(matches!(
+        shrunk.solve(&pb),
+        Err(WbcError::ConeTooUncertain {
+            leg: Leg::LeftHind,
+            ..
+        })
+    ));
+    assert!(nominal.solve(&pb).is_ok());
+}
+
+#[test]
+fn bad_input_and_settings_are_rejected() {
+    let mut solver = StanceForceSolver::new(nominal_settings()).unwrap();
+    let inst = instance(&[(0.1, 0.0, 0.7, 0.0, 0.0, 0.0); 4], None, 0.0);
+    let mut pb = StanceProblem {
+        contacts: inst.contacts,
+        p_WCom: Vector3::zeros(),
+        wrench_des: Vector6::new(0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0),
+        external: &[],
+        tracking: Tracking::LeastSquares,
+    };
+    assert!(matches!(solver.solve(&pb), Err(WbcError::NonFinite { .. })));
+    pb.wrench_des[2] = 300.0;
+    pb.contacts = [None; 4];
+    assert_eq!(solver.solve(&pb), Err(WbcError::NoStanceFoot));
+    for bad in [
+        StanceForceSettings {
+            regularization: -1.0,
+            ..Default::default()
+        },
+        StanceForceSettings {
+            min_normal_force_n: 10.0,
+            max_normal_force_n: 5.0,
+            ..Default::default()
+        },
+        StanceForceSettings {
+            tol_gap: f64::NAN,
+            ..Default::default()
+        },
+        StanceForceSettings {
+            wrench_weights: [1.0, 1.0, 0.0, 1.0, 1.0, 1.0],
+            ..Default::default()
+        },
+    ] {
+        assert!(StanceForceSolver::new(bad.clone()).is_err(), "{bad:?}");
+    }
+    let s = StanceForceSettings::default();
+    let json = serde_json::to_string(&s).unwrap();
+    assert_eq!(
+        serde_json::from_str::<StanceForceSettings>(&json).unwrap(),
+        s
+    );
+    let partial: StanceForceSettings =
+        serde_json::from_str(r#"{"max_normal_force_n": 500.0}"#).unwrap();
+    assert_eq!(partial.max_normal_force_n, 500.0);
+    assert!(serde_json::from_str::<StanceForceSettings>(r#"{"max_normal_force": 500.0}"#).is_err());
+}

@@ -287,3 +287,35 @@ pub fn wrench_strategy() -> impl proptest::strategy::Strategy<Value = Vector6<f6
     )
         .prop_map(|(a, b, c, d, e, f)| Vector6::new(a, b, c, d, e, f))
 }
+
+/// One seeded instance of the cone/pyramid comparison: 3 or 4 stance feet on wedges
+/// (tilt up to 0.5 rad, mu in [0.2, 1.0]) and a wrench made of forces inside the exact
+/// cones, with tangential ratios uniform in [0, 1) of the cone's.
+pub fn comparison_instance(rng: &mut impl rand::Rng) -> (Instance, Vector6<f64>) {
+    let feet: [FootParams; 4] = std::array::from_fn(|_| {
+        (
+            rng.random_range(0.0..0.5),
+            rng.random_range(0.0..std::f64::consts::TAU),
+            rng.random_range(0.2..1.0),
+            rng.random_range(-0.05..0.05),
+            rng.random_range(-0.05..0.05),
+            rng.random_range(-0.05..0.05),
+        )
+    });
+    let swing = rng.random_bool(0.5).then(|| rng.random_range(0..4));
+    let inst = instance(&feet, swing, 0.0);
+    let mut f = [Vector3::zeros(); 4];
+    for i in 0..4 {
+        if let Some(c) = &inst.contacts[i] {
+            f[i] = force_in_cone(
+                &c.cone,
+                c.cone.mu(),
+                rng.random_range(20.0..200.0),
+                rng.random_range(0.0..1.0),
+                rng.random_range(0.0..std::f64::consts::TAU),
+            );
+        }
+    }
+    let w = wrench_of(&inst.contacts, &f, &inst.p_WCom);
+    (inst, w)
+}

@@ -1,0 +1,173 @@
+//! Benchmarks of the whole-body controller, side by side in one run:
+//! the stance-force SOCP for 3 and 4 feet with the reused solver (exact cone), the same
+//! problems with the 4-sided inscribed pyramid (linear constraints, also clarabel), and
+//! the whole control tick (kinematics + SOCP + torques). Before timing, prints how
+//! often the pyramid cannot track a wrench that the cone tracks (1000 seeded instances).
+#![allow(clippy::needless_range_loop, dead_code)]
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use haptic_foothold::FrictionCone;
+use haptic_foothold::wbc::{
+    ConeMode, Controller, ControllerInput, ControllerSettings, FrictionModel, LegCommand,
+    RobotModel, StanceForceSettings, StanceForceSolver, StanceProblem, Tracking, TrunkTarget,
+    WbcError,
+};
+use nalgebra::{SVector, UnitQuaternion, Vector3, Vector6};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn settings(model: FrictionModel) -> StanceForceSettings {
+    StanceForceSettings {
+        cone_mode: ConeMode::Nominal,
+        friction_model: model,
+        ..Default::default()
+    }
+}
+
+/// Seeded least-squares problems with `feet` stance feet.
+fn problems(feet: usize, count: usize) -> Vec<(common::Instance, Vector6<f64>)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(42 + feet as u64);
+    (0..count)
+        .map(|_| {
+            let params: [common::FootParams; 4] = std::array::from_fn(|_| {
+                (
+                    rng.random_range(0.0..0.5),
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                    rng.random_range(0.2..1.0),
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                )
+            });
+            let swing = (feet == 3).then(|| rng.random_range(0..4));
+            let inst = common::instance(&params, swing, 0.0);
+            let w = Vector6::new(
+                rng.random_range(-60.0..60.0),
+                rng.random_range(-60.0..60.0),
+                rng.random_range(250.0..450.0),
+                rng.random_range(-20.0..20.0),
+                rng.random_range(-20.0..20.0),
+                rng.random_range(-20.0..20.0),
+            );
+            (inst, w)
+        })
+        .collect()
+}
+
+fn pyramid_tracking_failures() {
+    let mut cone = StanceForceSolver::new(settings(FrictionModel::Cone)).unwrap();
+    let mut pyramid = StanceForceSolver::new(settings(FrictionModel::InscribedPyramid)).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let (n, mut cone_ok, mut pyr_fail) = (1000, 0, 0);
+    for _ in 0..n {
+        let (inst, w) = common::comparison_instance(&mut rng);
+        let pb = StanceProblem {
+            contacts: inst.contacts,
+            p_WCom: inst.p_WCom,
+            wrench_des: w,
+            external: &[],
+            tracking: Tracking::Exact,
+        };
+        if cone.solve(&pb).is_ok() {
+            cone_ok += 1;
+            if matches!(pyramid.solve(&pb), Err(WbcError::Infeasible { .. })) {
+                pyr_fail += 1;
+            }
+        }
+    }
+    println!(
+        "pyramid vs cone: the cone tracks {cone_ok}/{n} seeded wrenches exactly; the inscribed pyramid cannot track {pyr_fail} of them ({:.1} %)",
+        100.0 * pyr_fail as f64 / cone_ok as f64
+    );
+}
+
+fn bench_socp(c: &mut Criterion) {
+    pyramid_tracking_failures();
+    let mut group = c.benchmark_group("stance_socp");
+    for model in [FrictionModel::Cone, FrictionModel::InscribedPyramid] {
+        for feet in [3usize, 4] {
+            let probs = problems(feet, 64);
+            let mut solver = StanceForceSolver::new(settings(model)).unwrap();
+            let name = format!(
+                "{}_{feet}_feet",
+                match model {
+                    FrictionModel::Cone => "cone",
+                    FrictionModel::InscribedPyramid => "pyramid",
+                }
+            );
+            let mut k = 0;
+            group.bench_function(name, |b| {
+                b.iter(|| {
+                    let (inst, w) = &probs[k % probs.len()];
+                    k += 1;
+                    let pb = StanceProblem {
+                        contacts: inst.contacts,
+                        p_WCom: inst.p_WCom,
+                        wrench_des: *w,
+                        external: &[],
+                        tracking: Tracking::LeastSquares,
+                    };
+                    black_box(solver.solve(black_box(&pb)).is_ok())
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+fn bench_tick(c: &mut Criterion) {
+    let mut controller = Controller::new(
+        RobotModel::quadruped().unwrap(),
+        ControllerSettings::default(),
+    )
+    .unwrap();
+    let q = SVector::<f64, 12>::from_column_slice(&[
+        0.0, 0.6, -1.2, 0.0, 0.6, -1.2, 0.0, -0.6, 1.2, 0.0, -0.6, 1.2,
+    ]);
+    let p = Vector3::new(0.0, 0.0, 0.5);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let inputs: Vec<ControllerInput> = (0..64)
+        .map(|_| {
+            let cone = FrictionCone::new(
+                common::tilted_normal(rng.random_range(0.0..0.3), rng.random_range(0.0..6.0)),
+                0.6,
+                0.05,
+            )
+            .unwrap();
+            ControllerInput {
+                p_WB: p + Vector3::new(
+                    rng.random_range(-0.01..0.01),
+                    rng.random_range(-0.01..0.01),
+                    rng.random_range(-0.01..0.01),
+                ),
+                R_WB: UnitQuaternion::from_euler_angles(
+                    rng.random_range(-0.02..0.02),
+                    rng.random_range(-0.02..0.02),
+                    0.0,
+                ),
+                v_WB: Vector3::new(rng.random_range(-0.05..0.05), 0.0, 0.0),
+                w_WB: Vector3::zeros(),
+                q: q + SVector::<f64, 12>::from_fn(|_, _| rng.random_range(-0.02..0.02)),
+                qd: SVector::zeros(),
+                trunk: TrunkTarget::hold(p, UnitQuaternion::identity()),
+                legs: [LegCommand::Stance(cone); 4],
+            }
+        })
+        .collect();
+    let mut k = 0;
+    c.bench_function("control_tick_4_feet", |b| {
+        b.iter(|| {
+            let input = &inputs[k % inputs.len()];
+            k += 1;
+            black_box(controller.step(black_box(input)).map(|o| o.tau[0]).ok())
+        })
+    });
+}
+
+criterion_group!(benches, bench_socp, bench_tick);
+criterion_main!(benches);

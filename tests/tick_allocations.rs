@@ -1,4 +1,5 @@
 //! Counts heap allocations of a control tick (kinematics + SOCP + torques) after the
+#![allow(non_snake_case)]
 //! first, with a counting global allocator.
 
 use std::alloc::{GlobalAlloc, Layout, System};

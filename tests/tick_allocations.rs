@@ -1,6 +1,6 @@
 //! Counts heap allocations of a control tick (kinematics + SOCP + torques) after the
-#![allow(non_snake_case)]
 //! first, with a counting global allocator.
+#![allow(non_snake_case)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};

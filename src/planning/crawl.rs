@@ -1,0 +1,259 @@
+//! The footstep-planner interface and a static crawl-gait planner.
+
+use nalgebra::{Rotation3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::error::{PlanningError, Result, finite, finite_vec, in_range};
+use crate::wbc::Leg;
+
+/// What a planner needs to know of the robot (world frame).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlannerState {
+    /// Base position, m.
+    pub p_WB: Vector3<f64>,
+    /// Base heading (yaw about world z), rad.
+    pub yaw_rad: f64,
+    /// Current foot positions, m, indexed by [`Leg::index`].
+    pub feet_W: [Vector3<f64>; 4],
+}
+
+impl PlannerState {
+    /// Checks that every number is finite.
+    ///
+    /// # Errors
+    /// [`PlanningError::NonFinite`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        finite_vec("base position", &self.p_WB)?;
+        finite("yaw", self.yaw_rad)?;
+        for f in &self.feet_W {
+            finite_vec("foot position", f)?;
+        }
+        Ok(())
+    }
+}
+
+/// One planned step of a static gait: shift the centre of mass, then move one leg.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlannedStep {
+    /// The leg that moves.
+    pub leg: Leg,
+    /// The nominal foothold, world, m (`z` is the planner's guess of the ground height).
+    pub foothold_W: Vector3<f64>,
+    /// Where the centre of mass should be (horizontally) before the leg lifts, world, m:
+    /// inside the other three feet's support triangle with the configured margin.
+    pub com_target_W: Vector3<f64>,
+    /// Base heading to hold during the step, rad.
+    pub yaw_rad: f64,
+    /// How often this step has been shifted away from the planner's first choice.
+    pub shift: u32,
+}
+
+/// The interface a locomotion stack implements: the next footholds, given the robot
+/// state and a goal. [`super::HapticPlugin`] wraps any implementation.
+pub trait FootstepPlanner {
+    /// The next step towards `goal_W` (world, m; only `x, y` matter), or `None` when the
+    /// goal is reached.
+    ///
+    /// # Errors
+    /// Bad input, or a stance that leaves no room for the centre of mass.
+    fn next_step(
+        &mut self,
+        state: &PlannerState,
+        goal_W: &Vector3<f64>,
+    ) -> Result<Option<PlannedStep>>;
+
+    /// An alternative to a rejected step, `attempt = 1, 2, …`: the same leg, the foothold
+    /// moved. `None` when the planner has no more alternatives.
+    fn shifted(&self, step: &PlannedStep, attempt: u32) -> Option<PlannedStep>;
+}
+
+/// Settings of the crawl planner.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CrawlSettings {
+    /// Forward distance of one gait cycle (each foot moves this far), and the longest
+    /// step, m. Default 0.15.
+    pub stride_m: f64,
+    /// Nominal foot positions relative to the base, base frame (x forward, y left), m,
+    /// by [`Leg::index`]. Default: a stance 0.72 m long and 0.44 m wide.
+    pub nominal_feet_B: [[f64; 2]; 4],
+    /// Smallest horizontal distance from the COM target to the support triangle's
+    /// edges, m. Default 0.04.
+    pub com_margin_m: f64,
+    /// Distance by which a rejected foothold is moved per shift, m. Default 0.07.
+    pub shift_m: f64,
+    /// The goal is reached when the centre of the four feet is this close to it
+    /// (horizontally), m.
+    /// Default 0.05.
+    pub goal_tolerance_m: f64,
+}
+
+impl Default for CrawlSettings {
+    fn default() -> Self {
+        Self {
+            stride_m: 0.15,
+            nominal_feet_B: [[0.36, 0.22], [0.36, -0.22], [-0.36, 0.22], [-0.36, -0.22]],
+            com_margin_m: 0.04,
+            shift_m: 0.07,
+            goal_tolerance_m: 0.05,
+        }
+    }
+}
+
+impl CrawlSettings {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`PlanningError::OutOfRange`] or [`PlanningError::NonFinite`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        in_range("stride_m", self.stride_m, 1e-3, 2.0, "[0.001, 2]")?;
+        for f in &self.nominal_feet_B {
+            finite("nominal_feet_B", f[0])?;
+            finite("nominal_feet_B", f[1])?;
+        }
+        in_range("com_margin_m", self.com_margin_m, 0.0, 1.0, "[0, 1]")?;
+        in_range("shift_m", self.shift_m, 1e-3, 1.0, "[0.001, 1]")?;
+        in_range(
+            "goal_tolerance_m",
+            self.goal_tolerance_m,
+            1e-3,
+            10.0,
+            "[0.001, 10]",
+        )?;
+        Ok(())
+    }
+}
+
+/// A static crawl gait: one leg at a time in the order LH, LF, RH, RF; before each
+/// lift the centre of mass moves to the incentre of the other three feet (the point
+/// with the largest margin), which must be at least `com_margin_m` inside.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CrawlPlanner {
+    settings: CrawlSettings,
+    phase: usize,
+}
+
+/// Crawl order: each hind leg is followed by the front leg on its side.
+pub const CRAWL_ORDER: [Leg; 4] = [
+    Leg::LeftHind,
+    Leg::LeftFront,
+    Leg::RightHind,
+    Leg::RightFront,
+];
+
+impl CrawlPlanner {
+    /// A planner starting its cycle with the left hind leg.
+    ///
+    /// # Errors
+    /// A validation error of the settings.
+    pub fn new(settings: CrawlSettings) -> Result<Self> {
+        settings.validate()?;
+        Ok(Self { settings, phase: 0 })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &CrawlSettings {
+        &self.settings
+    }
+}
+
+/// Incentre and inradius of the horizontal triangle `a, b, c`.
+pub fn incentre(a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>) -> (Vector2<f64>, f64) {
+    let (la, lb, lc) = ((b - c).norm(), (c - a).norm(), (a - b).norm());
+    let perimeter = la + lb + lc;
+    if perimeter <= 0.0 {
+        return (*a, 0.0);
+    }
+    let centre = (a * la + b * lb + c * lc) / perimeter;
+    let area2 = ((b - a).x * (c - a).y - (b - a).y * (c - a).x).abs();
+    (centre, area2 / perimeter)
+}
+
+impl FootstepPlanner for CrawlPlanner {
+    fn next_step(
+        &mut self,
+        state: &PlannerState,
+        goal_W: &Vector3<f64>,
+    ) -> Result<Option<PlannedStep>> {
+        state.validate()?;
+        finite_vec("goal", goal_W)?;
+        // Progress is measured at the centre of the four feet: the base follows it.
+        let centre_feet = state.feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+        let to_goal = Vector2::new(goal_W.x - centre_feet.x, goal_W.y - centre_feet.y);
+        let distance = to_goal.norm();
+        if distance <= self.settings.goal_tolerance_m {
+            return Ok(None);
+        }
+        let yaw = to_goal.y.atan2(to_goal.x);
+        let leg = CRAWL_ORDER[self.phase];
+        // The stance triangle of the other three feet.
+        let mut others = [Vector2::zeros(); 3];
+        for (slot, l) in others
+            .iter_mut()
+            .zip(Leg::ALL.iter().filter(|&&l| l != leg))
+        {
+            *slot = state.feet_W[l.index()].xy();
+        }
+        let (centre, inradius) = incentre(&others[0], &others[1], &others[2]);
+        if inradius < self.settings.com_margin_m {
+            return Err(PlanningError::SupportTooSmall {
+                inradius_m: inradius,
+                margin_m: self.settings.com_margin_m,
+            });
+        }
+        // The foot lands at its nominal offset from the centre of the four feet, advanced
+        // by 5/8 of a stride: in steady state every foot then moves exactly one stride per
+        // cycle (the centre moves a quarter of each step), always forward. Near the goal
+        // the advance shrinks so the stance centre stops at the goal.
+        let advance = (0.625 * self.settings.stride_m).min(distance);
+        let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw);
+        let centre_next = centre_feet + rot * Vector3::new(advance, 0.0, 0.0);
+        let nominal = self.settings.nominal_feet_B[leg.index()];
+        let offset = rot * Vector3::new(nominal[0], nominal[1], 0.0);
+        let mut foothold = Vector3::new(
+            centre_next.x + offset.x,
+            centre_next.y + offset.y,
+            centre_feet.z,
+        );
+        // No step longer than a stride (the first steps from a square stance would be).
+        let foot = state.feet_W[leg.index()];
+        let reach = Vector2::new(foothold.x - foot.x, foothold.y - foot.y);
+        if reach.norm() > self.settings.stride_m {
+            let capped = reach * (self.settings.stride_m / reach.norm());
+            foothold.x = foot.x + capped.x;
+            foothold.y = foot.y + capped.y;
+        }
+        self.phase = (self.phase + 1) % CRAWL_ORDER.len();
+        Ok(Some(PlannedStep {
+            leg,
+            foothold_W: foothold,
+            com_target_W: Vector3::new(centre.x, centre.y, state.p_WB.z),
+            yaw_rad: yaw,
+            shift: 0,
+        }))
+    }
+
+    fn shifted(&self, step: &PlannedStep, attempt: u32) -> Option<PlannedStep> {
+        // Back, forward, outward, inward, then the diagonals backward: in the step's
+        // heading frame, so a shift never crosses to the other side of the body.
+        const D: f64 = std::f64::consts::FRAC_1_SQRT_2;
+        const DIRS: [[f64; 2]; 6] = [
+            [-1.0, 0.0],
+            [1.0, 0.0],
+            [0.0, 1.0],
+            [0.0, -1.0],
+            [-D, D],
+            [-D, -D],
+        ];
+        let k = attempt.checked_sub(1)? as usize;
+        let d = DIRS.get(k)?;
+        let side = self.settings.nominal_feet_B[step.leg.index()][1].signum();
+        let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), step.yaw_rad);
+        let shift = rot * Vector3::new(d[0], d[1] * side, 0.0) * self.settings.shift_m;
+        Some(PlannedStep {
+            foothold_W: step.foothold_W + shift,
+            shift: attempt,
+            ..*step
+        })
+    }
+}

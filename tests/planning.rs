@@ -1,0 +1,331 @@
+//! Footstep planning: the crawl planner's stability margins and progress, swing
+//! clearance, and the haptic plugin's decisions and memory.
+
+use haptic_foothold::estimation::{
+    Classification, ExplorationFailure, FootholdEstimate, MAX_TOUCHES, synthetic::slope_normal,
+};
+use haptic_foothold::planning::{
+    CRAWL_ORDER, CrawlPlanner, CrawlSettings, Decision, FootstepPlanner, HapticPlugin,
+    HapticPluginSettings, PlannerState, PlanningError, RejectReason, SwingTrajectory,
+};
+use haptic_foothold::wbc::Leg;
+use nalgebra::{Unit, Vector2, Vector3};
+
+fn standing_state(x: f64) -> PlannerState {
+    let s = CrawlSettings::default();
+    let mut feet = [Vector3::zeros(); 4];
+    for l in Leg::ALL {
+        let n = s.nominal_feet_B[l.index()];
+        feet[l.index()] = Vector3::new(x + n[0], n[1], 0.0);
+    }
+    PlannerState {
+        p_WB: Vector3::new(x, 0.0, 0.5),
+        yaw_rad: 0.0,
+        feet_W: feet,
+    }
+}
+
+/// Signed distance of `p` inside the triangle `a, b, c` (positive inside).
+fn inside_distance(p: &Vector2<f64>, tri: &[Vector2<f64>; 3]) -> f64 {
+    let area = (tri[1] - tri[0]).perp(&(tri[2] - tri[0]));
+    let mut d = f64::INFINITY;
+    for k in 0..3 {
+        let (a, b) = (tri[k], tri[(k + 1) % 3]);
+        let e = b - a;
+        d = d.min(e.perp(&(p - a)) * area.signum() / e.norm());
+    }
+    d
+}
+
+#[test]
+fn crawl_keeps_the_com_inside_the_support_triangle_and_advances() {
+    let mut planner = CrawlPlanner::new(CrawlSettings::default()).unwrap();
+    let margin = planner.settings().com_margin_m;
+    let mut state = standing_state(0.0);
+    let goal = Vector3::new(1.0, 0.0, 0.0);
+    let mut steps = 0;
+    while let Some(step) = planner.next_step(&state, &goal).unwrap() {
+        assert_eq!(step.leg, CRAWL_ORDER[steps % 4]);
+        let mut tri = [Vector2::zeros(); 3];
+        for (slot, l) in tri
+            .iter_mut()
+            .zip(Leg::ALL.iter().filter(|&&l| l != step.leg))
+        {
+            *slot = state.feet_W[l.index()].xy();
+        }
+        let d = inside_distance(&step.com_target_W.xy(), &tri);
+        assert!(d >= margin - 1e-12, "COM {d} m inside, margin {margin}");
+        // The foot moves forward, but for squaring up the stance at the goal (a few cm).
+        let old = state.feet_W[step.leg.index()];
+        assert!(
+            step.foothold_W.x >= old.x - 0.03,
+            "step {steps}: {} from {}",
+            step.foothold_W.x,
+            old.x
+        );
+        assert!((step.foothold_W - old).xy().norm() <= planner.settings().stride_m + 1e-12);
+        // Execute: the COM shift moves the base, then the foot lands.
+        state.p_WB = Vector3::new(step.com_target_W.x, step.com_target_W.y, state.p_WB.z);
+        state.feet_W[step.leg.index()] = step.foothold_W;
+        steps += 1;
+        assert!(steps < 200, "never reached the goal");
+    }
+    let centre = state.feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+    assert!((centre.xy() - goal.xy()).norm() <= planner.settings().goal_tolerance_m + 1e-12);
+    // One stride per cycle of four steps: about 4 / 0.15 * 1 m steps, not many more.
+    assert!(steps >= 20 && steps <= 40, "{steps} steps");
+}
+
+#[test]
+fn crawl_rejects_a_degenerate_stance_and_bad_numbers() {
+    let mut planner = CrawlPlanner::new(CrawlSettings::default()).unwrap();
+    let mut state = standing_state(0.0);
+    // Three feet on a line.
+    state.feet_W[Leg::LeftFront.index()] = Vector3::new(0.36, 0.0, 0.0);
+    state.feet_W[Leg::RightFront.index()] = Vector3::new(0.0, 0.0, 0.0);
+    state.feet_W[Leg::RightHind.index()] = Vector3::new(-0.36, 0.0, 0.0);
+    let err = planner
+        .next_step(&state, &Vector3::new(1.0, 0.0, 0.0))
+        .unwrap_err();
+    assert!(
+        matches!(err, PlanningError::SupportTooSmall { .. }),
+        "{err:?}"
+    );
+    let mut bad = standing_state(0.0);
+    bad.feet_W[2].x = f64::NAN;
+    assert!(matches!(
+        planner.next_step(&bad, &Vector3::x()),
+        Err(PlanningError::NonFinite { .. })
+    ));
+    assert!(
+        CrawlPlanner::new(CrawlSettings {
+            stride_m: -1.0,
+            ..Default::default()
+        })
+        .is_err()
+    );
+    assert!(
+        CrawlPlanner::new(CrawlSettings {
+            com_margin_m: f64::NAN,
+            ..Default::default()
+        })
+        .is_err()
+    );
+}
+
+#[test]
+fn shifted_footholds_are_distinct_and_bounded() {
+    let mut planner = CrawlPlanner::new(CrawlSettings::default()).unwrap();
+    let step = planner
+        .next_step(&standing_state(0.0), &Vector3::new(1.0, 0.0, 0.0))
+        .unwrap()
+        .unwrap();
+    let mut seen = vec![step.foothold_W];
+    let mut k = 1;
+    while let Some(s) = planner.shifted(&step, k) {
+        assert_eq!(s.leg, step.leg);
+        assert_eq!(s.shift, k);
+        assert!(
+            ((s.foothold_W - step.foothold_W).norm() - planner.settings().shift_m).abs() < 1e-12
+        );
+        assert!(seen.iter().all(|p| (p - s.foothold_W).norm() > 1e-3));
+        seen.push(s.foothold_W);
+        k += 1;
+    }
+    assert_eq!(k, 7);
+    assert!(planner.shifted(&step, 0).is_none());
+    let plugin = HapticPlugin::new(
+        planner,
+        HapticPluginSettings {
+            max_retries: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(plugin.alternative(&step, 2).is_some());
+    assert!(plugin.alternative(&step, 3).is_none());
+}
+
+#[test]
+fn swing_clears_the_higher_end_and_lands_on_target() {
+    let from = Vector3::new(0.0, 0.0, 0.0);
+    let to = Vector3::new(0.15, 0.02, 0.12);
+    let swing = SwingTrajectory::new(from, to, 0.08, 0.5, 1.0).unwrap();
+    assert!((swing.apex_z() - 0.20).abs() < 1e-12);
+    let n = 2000;
+    let mut prev = swing.sample(1.0).0;
+    assert!((prev - from).norm() < 1e-12);
+    for i in 1..=n {
+        let t = 1.0 + swing.duration() * i as f64 / n as f64;
+        let (p, _, _) = swing.sample(t);
+        // Continuous, and never below the straight line of the ends before the descent.
+        assert!((p - prev).norm() < 0.01);
+        prev = p;
+    }
+    let (p, v, done) = swing.sample(1.0 + swing.duration() + 1e-9);
+    assert!(done && (p - to).norm() < 1e-12 && v.norm() == 0.0);
+    // Mid-way across, the foot is at the apex height.
+    let mid = swing.sample(1.0 + swing.duration() * 0.5).0;
+    assert!((mid.z - 0.20).abs() < 1e-9, "{}", mid.z);
+    assert!(SwingTrajectory::new(from, Vector3::new(f64::NAN, 0.0, 0.0), 0.08, 0.5, 0.0).is_err());
+    assert!(SwingTrajectory::new(from, to, -0.1, 0.5, 0.0).is_err());
+}
+
+fn estimate(normal: Unit<Vector3<f64>>, mu: f64, bound: f64) -> FootholdEstimate {
+    let mut contacts = [Vector3::zeros(); MAX_TOUCHES];
+    for (k, c) in contacts.iter_mut().enumerate().take(6) {
+        let a = std::f64::consts::TAU * k as f64 / 6.0;
+        *c = Vector3::new(0.5 + 0.04 * a.cos(), 0.2 + 0.04 * a.sin(), 0.0);
+    }
+    FootholdEstimate {
+        contacts_W: contacts,
+        touches: 6,
+        normal_W: normal,
+        angle_error_bound_rad: bound,
+        normal_probability: 0.95,
+        normal_converged: true,
+        classification: Classification::Planar {
+            rms_residual_m: 5e-4,
+            p_value: 0.5,
+        },
+        mu,
+        mu_confidence: 0.95,
+        mu_converged: true,
+        slides: 8,
+        time_used_s: 2.0,
+        failure: None,
+    }
+}
+
+fn plugin() -> HapticPlugin<CrawlPlanner> {
+    HapticPlugin::new(
+        CrawlPlanner::new(CrawlSettings::default()).unwrap(),
+        HapticPluginSettings::default(),
+    )
+    .unwrap()
+}
+
+fn a_step(p: &mut HapticPlugin<CrawlPlanner>) -> haptic_foothold::planning::PlannedStep {
+    p.next_step(&standing_state(0.0), &Vector3::new(2.0, 0.0, 0.0))
+        .unwrap()
+        .unwrap()
+}
+
+#[test]
+fn plugin_accepts_a_good_foothold_and_reuses_it() {
+    let mut p = plugin();
+    let mut step = a_step(&mut p);
+    step.foothold_W = Vector3::new(0.5, 0.2, 0.0);
+    let e = estimate(slope_normal(0.1, 0.0), 0.6, 0.02);
+    let d = p.judge(&step, &e).unwrap();
+    let cone = *d.cone().expect("accepted");
+    assert_eq!(d, Decision::Accepted(cone));
+    assert_eq!(cone.mu(), 0.6);
+    // Another foot planned 2 cm away reuses it; 10 cm away does not.
+    let mut near = step;
+    near.foothold_W.x += 0.02;
+    assert_eq!(p.recall(&near), Some(Decision::Reused(cone)));
+    let mut far = step;
+    far.foothold_W.x += 0.10;
+    assert_eq!(p.recall(&far), None);
+    assert_eq!(p.records().len(), 2);
+}
+
+#[test]
+fn plugin_rejects_edges_steep_slopes_uncertain_and_missing_ground() {
+    let mut p = plugin();
+    let step = a_step(&mut p);
+    let mut edge = estimate(Vector3::z_axis(), 0.6, 0.02);
+    edge.classification = Classification::NonPlanar {
+        rms_residual_m: 4e-3,
+        p_value: 1e-6,
+    };
+    assert!(matches!(
+        p.judge(&step, &edge).unwrap(),
+        Decision::Rejected(RejectReason::NonPlanar { .. })
+    ));
+    // 0.35 rad with mu 0.4: tan(0.35 + atan 0.15 + 0.05) = 0.59 > 0.4.
+    let steep = estimate(slope_normal(0.35, 1.0), 0.4, 0.02);
+    match p.judge(&step, &steep).unwrap() {
+        Decision::Rejected(RejectReason::TooSteep {
+            required_mu,
+            available_mu,
+            ..
+        }) => {
+            assert!(required_mu > available_mu);
+        }
+        other => panic!("expected TooSteep, got {other:?}"),
+    }
+    // The same slope with mu 0.9 is fine.
+    assert!(
+        p.judge(&step, &estimate(slope_normal(0.35, 1.0), 0.9, 0.02))
+            .unwrap()
+            .cone()
+            .is_some()
+    );
+    // The shrunk cone matters: mu 0.62 passes with delta 0 but not with delta 0.08.
+    assert!(
+        p.judge(&step, &estimate(slope_normal(0.3, 0.0), 0.62, 0.0))
+            .unwrap()
+            .cone()
+            .is_some()
+    );
+    assert!(
+        p.judge(&step, &estimate(slope_normal(0.3, 0.0), 0.62, 0.08))
+            .unwrap()
+            .cone()
+            .is_none()
+    );
+    let vague = estimate(Vector3::z_axis(), 0.6, 0.3);
+    assert!(matches!(
+        p.judge(&step, &vague).unwrap(),
+        Decision::Rejected(RejectReason::TooUncertain { .. })
+    ));
+    let mut unsure = estimate(Vector3::z_axis(), 0.6, 0.02);
+    unsure.mu_confidence = 0.5;
+    assert!(matches!(
+        p.judge(&step, &unsure).unwrap(),
+        Decision::Rejected(RejectReason::TooUncertain { .. })
+    ));
+    let mut missing = estimate(Vector3::z_axis(), 0.6, 0.02);
+    missing.failure = Some(ExplorationFailure::NoContact);
+    missing.touches = 0;
+    assert_eq!(
+        p.judge(&step, &missing).unwrap(),
+        Decision::Rejected(RejectReason::NoContact)
+    );
+    // A rejected foothold is recalled as rejected, not explored again.
+    let mut again = step;
+    again.foothold_W = Vector3::new(0.5, 0.2, 0.0);
+    assert!(matches!(p.recall(&again), Some(Decision::Rejected(_))));
+}
+
+#[test]
+fn plugin_rejects_bad_settings_and_numbers() {
+    let planner = CrawlPlanner::new(CrawlSettings::default()).unwrap();
+    for s in [
+        HapticPluginSettings {
+            reuse_radius_m: -0.1,
+            ..Default::default()
+        },
+        HapticPluginSettings {
+            min_mu_confidence: 1.5,
+            ..Default::default()
+        },
+        HapticPluginSettings {
+            max_angle_error_rad: f64::NAN,
+            ..Default::default()
+        },
+    ] {
+        assert!(HapticPlugin::new(planner.clone(), s).is_err());
+    }
+    let mut p = plugin();
+    let step = a_step(&mut p);
+    let mut bad = estimate(Vector3::z_axis(), 0.6, 0.02);
+    bad.contacts_W[1].x = f64::INFINITY;
+    assert!(matches!(
+        p.judge(&step, &bad),
+        Err(PlanningError::NonFinite { .. })
+    ));
+    assert!(p.records().is_empty());
+}

@@ -73,7 +73,7 @@ fn crawl_keeps_the_com_inside_the_support_triangle_and_advances() {
     let centre = state.feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
     assert!((centre.xy() - goal.xy()).norm() <= planner.settings().goal_tolerance_m + 1e-12);
     // One stride per cycle of four steps: about 4 / 0.15 * 1 m steps, not many more.
-    assert!(steps >= 20 && steps <= 40, "{steps} steps");
+    assert!((20..=40).contains(&steps), "{steps} steps");
 }
 
 #[test]

@@ -9,4 +9,9 @@ pub mod planning;
 pub mod sim;
 pub mod wbc;
 
-pub use estimation::{EstimationError, FrictionCone};
+pub use estimation::{
+    EstimationError, Explorer, ExplorerSettings, FootCommand, FootMeasurement, FootholdEstimate,
+    FrictionCone,
+};
+pub use planning::{CrawlPlanner, FootstepPlanner, HapticPlugin, PlanningError};
+pub use wbc::{Controller, ControllerSettings, Leg, RobotModel, WbcError};

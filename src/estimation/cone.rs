@@ -54,7 +54,7 @@ impl FrictionCone {
     pub fn new(normal_W: Vector3<f64>, mu: f64, angle_error_bound_rad: f64) -> Result<Self> {
         finite_vec("cone normal", &normal_W)?;
         let norm = normal_W.norm();
-        if !(norm > 1e-12) {
+        if norm <= 1e-12 {
             return Err(EstimationError::OutOfRange {
                 what: "cone normal length",
                 value: norm,

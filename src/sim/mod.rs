@@ -1,1 +1,42 @@
-//! Rapier simulation of the quadruped on wedge terrain (feature `sim`; see the simulator issue).
+//! The quadruped in rapier3d-f64 on random-wedge terrain (feature `sim`).
+//!
+//! - [`terrain`]: [`Terrain`] from [`TerrainSettings`]: a seeded random-wedge field of
+//!   0.5 m tiles, a single slope, or fixed tiles; ground truth per tile at `(x, y)`.
+//! - [`robot`]: the crate's own [`RobotModel`](crate::wbc::RobotModel) (the folded URDF)
+//!   as a rapier multibody: free trunk, 12 revolute joints, sphere feet, joint torques as
+//!   equal and opposite link torques — the simulated robot and the controller's model
+//!   agree by construction.
+//! - [`sensors`]: [`Sensors`], what a robot driver gets (joint encoders, trunk pose and
+//!   twist, commanded torques), with a seeded noise model.
+//! - [`world`]: [`SimWorld`], physics at `dt` (default 1 ms) with a 400 Hz control tick
+//!   ([`SimWorld::sense`], [`SimWorld::apply`], [`SimWorld::step_control_period`]), the
+//!   ground truth ([`SimWorld::ground_truth`], evaluation only) and the
+//!   [`EvaluationRecord`] (foot slip, falls, trunk height).
+//! - [`stand`]: a standing configuration on the terrain from the model's kinematics.
+//! - [`probe`]: [`FootProbe`], one pushed sphere foot, the friction test rig.
+//!
+//! rapier speaks glam; the conversions live in one private module (`math`), so
+//! every public type here is nalgebra `f64`. World frame: z up, gravity `(0, 0, -9.81)`,
+//! SI units. Contact forces `f` are ground reaction forces on the robot.
+
+pub mod error;
+mod math;
+pub mod probe;
+pub mod robot;
+pub mod sensors;
+pub mod stand;
+pub mod terrain;
+pub mod world;
+
+pub use error::SimError;
+pub use probe::FootProbe;
+pub use robot::{RobotConfiguration, RobotSimSettings, RobotState};
+pub use sensors::{SensorNoiseSettings, Sensors};
+pub use stand::{StandingSettings, standing_configuration};
+pub use terrain::{
+    RandomWedgeSettings, SlopeSettings, SurfaceSample, Terrain, TerrainSettings, TileId, TileSpec,
+};
+pub use world::{
+    EvaluationRecord, FootContactTruth, GroundTruth, MonitorSettings, PhysicsSettings, SimSettings,
+    SimWorld, TraceSample, yaw_rotation,
+};

@@ -1,0 +1,210 @@
+//! What a real robot senses: joint encoders, and the trunk pose and twist that an IMU
+//! plus a state estimator give, each with a seeded noise model; and the commanded
+//! torques. Nothing here comes from the simulator's contact data.
+
+use nalgebra::{SVector, UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use super::error::{Result, in_range};
+use super::robot::RobotState;
+use crate::wbc::{ControllerInput, LegCommand, TrunkTarget};
+
+/// Sensor noise: independent zero-mean Gaussian noise, white per sample, with these
+/// standard deviations. Build with `Default` and change fields; validated by
+/// [`SensorNoiseSettings::validate`] (called when the world is built).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorNoiseSettings {
+    /// Master switch: false gives exact readings. Default true.
+    pub enabled: bool,
+    /// Seed of the noise generator. Default 1.
+    pub seed: u64,
+    /// Joint angle noise, rad. Default 1e-3.
+    pub joint_angle_rad: f64,
+    /// Joint rate noise, rad/s. Default 0.02.
+    pub joint_velocity_rad_s: f64,
+    /// Trunk position noise per world axis, m. Default 5e-4.
+    pub trunk_position_m: f64,
+    /// Trunk orientation noise, rad: a rotation vector with this deviation per axis
+    /// (base frame) composed with the true orientation. Default 1e-3.
+    pub trunk_orientation_rad: f64,
+    /// Trunk linear velocity noise per world axis, m/s. Default 0.01.
+    pub trunk_velocity_m_s: f64,
+    /// Trunk angular velocity (gyroscope) noise per world axis, rad/s. Default 0.01
+    /// (not fixed by the simulator issue; a typical MEMS gyro is better).
+    pub trunk_angular_velocity_rad_s: f64,
+}
+
+impl Default for SensorNoiseSettings {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            seed: 1,
+            joint_angle_rad: 1e-3,
+            joint_velocity_rad_s: 0.02,
+            trunk_position_m: 5e-4,
+            trunk_orientation_rad: 1e-3,
+            trunk_velocity_m_s: 0.01,
+            trunk_angular_velocity_rad_s: 0.01,
+        }
+    }
+}
+
+impl SensorNoiseSettings {
+    /// No noise at all.
+    pub fn off() -> Self {
+        Self {
+            enabled: false,
+            ..Self::default()
+        }
+    }
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`super::SimError::NonFinite`] or [`super::SimError::OutOfRange`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        in_range(
+            "joint_angle_rad",
+            self.joint_angle_rad,
+            0.0,
+            1.0,
+            "[0, 1] rad",
+        )?;
+        in_range(
+            "joint_velocity_rad_s",
+            self.joint_velocity_rad_s,
+            0.0,
+            100.0,
+            "[0, 100] rad/s",
+        )?;
+        in_range(
+            "trunk_position_m",
+            self.trunk_position_m,
+            0.0,
+            1.0,
+            "[0, 1] m",
+        )?;
+        in_range(
+            "trunk_orientation_rad",
+            self.trunk_orientation_rad,
+            0.0,
+            1.0,
+            "[0, 1] rad",
+        )?;
+        in_range(
+            "trunk_velocity_m_s",
+            self.trunk_velocity_m_s,
+            0.0,
+            100.0,
+            "[0, 100] m/s",
+        )?;
+        in_range(
+            "trunk_angular_velocity_rad_s",
+            self.trunk_angular_velocity_rad_s,
+            0.0,
+            100.0,
+            "[0, 100] rad/s",
+        )
+    }
+}
+
+/// One sample of the robot's sensors, as a robot driver would hand it to its controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensors {
+    /// Simulated time of the sample, s.
+    pub time_s: f64,
+    /// Measured base position, world, m.
+    pub p_WB: Vector3<f64>,
+    /// Measured base orientation.
+    pub R_WB: UnitQuaternion<f64>,
+    /// Measured linear velocity of the base origin, world, m/s.
+    pub v_WB: Vector3<f64>,
+    /// Measured base angular velocity, world, rad/s.
+    pub w_WB: Vector3<f64>,
+    /// Measured joint angles, rad, ordered by [`crate::wbc::Leg::ALL`] then base to foot.
+    pub q: SVector<f64, 12>,
+    /// Measured joint rates, rad/s.
+    pub qd: SVector<f64, 12>,
+    /// The joint torques in effect (the last command, after the actuators' limits), N·m.
+    pub tau_commanded: SVector<f64, 12>,
+}
+
+impl Sensors {
+    /// The controller's input for this sample, with the driver's trunk target and leg
+    /// commands.
+    pub fn controller_input(&self, trunk: TrunkTarget, legs: [LegCommand; 4]) -> ControllerInput {
+        ControllerInput {
+            p_WB: self.p_WB,
+            R_WB: self.R_WB,
+            v_WB: self.v_WB,
+            w_WB: self.w_WB,
+            q: self.q,
+            qd: self.qd,
+            trunk,
+            legs,
+        }
+    }
+}
+
+/// The noise generator: seeded once, advanced by every sample.
+#[derive(Debug, Clone)]
+pub(crate) struct SensorNoise {
+    settings: SensorNoiseSettings,
+    rng: ChaCha8Rng,
+}
+
+impl SensorNoise {
+    pub(crate) fn new(settings: SensorNoiseSettings) -> Result<Self> {
+        settings.validate()?;
+        let rng = ChaCha8Rng::seed_from_u64(settings.seed);
+        Ok(Self { settings, rng })
+    }
+
+    fn gauss(&mut self, sigma: f64) -> f64 {
+        let z: f64 = StandardNormal.sample(&mut self.rng);
+        sigma * z
+    }
+
+    fn gauss3(&mut self, sigma: f64) -> Vector3<f64> {
+        Vector3::new(self.gauss(sigma), self.gauss(sigma), self.gauss(sigma))
+    }
+
+    /// A noisy sample of the true state.
+    pub(crate) fn sample(
+        &mut self,
+        time_s: f64,
+        truth: &RobotState,
+        tau_commanded: &SVector<f64, 12>,
+    ) -> Sensors {
+        let mut s = Sensors {
+            time_s,
+            p_WB: truth.p_WB,
+            R_WB: truth.R_WB,
+            v_WB: truth.v_WB,
+            w_WB: truth.w_WB,
+            q: truth.q,
+            qd: truth.qd,
+            tau_commanded: *tau_commanded,
+        };
+        if !self.settings.enabled {
+            return s;
+        }
+        let n = self.settings.clone();
+        for i in 0..12 {
+            s.q[i] += self.gauss(n.joint_angle_rad);
+        }
+        for i in 0..12 {
+            s.qd[i] += self.gauss(n.joint_velocity_rad_s);
+        }
+        s.p_WB += self.gauss3(n.trunk_position_m);
+        s.R_WB =
+            truth.R_WB * UnitQuaternion::from_scaled_axis(self.gauss3(n.trunk_orientation_rad));
+        s.v_WB += self.gauss3(n.trunk_velocity_m_s);
+        s.w_WB += self.gauss3(n.trunk_angular_velocity_rad_s);
+        s
+    }
+}

@@ -219,6 +219,8 @@ pub struct FootContactTruth {
     /// true state times the true generalised velocity (rapier's link velocities lag one
     /// step; its kinematics agree with the model's, see the tests).
     pub v_WF: Vector3<f64>,
+    /// Angular velocity of the foot's body (the shank), world, rad/s.
+    pub w_foot_W: Vector3<f64>,
     /// Number of solver contact points.
     pub points: usize,
 }
@@ -264,12 +266,16 @@ pub struct TraceSample {
 /// What the world records for evaluation since it was built or last reset.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct EvaluationRecord {
-    /// Largest slip of each foot over all its contact episodes, m: the tangential
-    /// displacement of the foot centre from where the episode began (tangential to the
-    /// contact normal at its start).
+    /// Largest slip of each foot over all its contact episodes, m: the length of the
+    /// tangential sliding displacement of the foot's material point at the contact,
+    /// `|∫ (I - n nᵀ) (v_F + ω × (c - p_F)) dt|` over the episode (rolling of the sphere
+    /// is not slip).
     pub max_slip_m: [f64; 4],
     /// Slip of the current contact episode of each foot, m (0 without contact).
     pub slip_m: [f64; 4],
+    /// Largest tangential displacement of each foot centre within a contact episode, m
+    /// (slip plus rolling: what a point-foot model would call slip).
+    pub max_foot_travel_m: [f64; 4],
     /// Whether each foot is in contact (normal force above the threshold).
     pub in_contact: [bool; 4],
     /// Whether the robot has fallen (trunk too low or too tilted).
@@ -282,6 +288,7 @@ pub struct EvaluationRecord {
     pub trace: Vec<TraceSample>,
     anchor_W: [Vector3<f64>; 4],
     anchor_normal_W: [Vector3<f64>; 4],
+    sliding_W: [Vector3<f64>; 4],
 }
 
 impl EvaluationRecord {
@@ -609,6 +616,15 @@ impl SimWorld {
                 self.robot.foot_radius_m[li],
             );
             feet[li].v_WF = self.model.foot_jacobian_floating(&self.data, leg) * nu;
+            let mut w = state.w_WB;
+            for k in 0..3 {
+                if let Some(X) = self.data.joint_pose(leg, k) {
+                    w += X.rotation
+                        * self.model.leg(leg).joints[k].axis_J.into_inner()
+                        * state.qd[3 * li + k];
+                }
+            }
+            feet[li].w_foot_W = w;
         }
         self.truth = GroundTruth {
             time_s: self.time(),
@@ -620,6 +636,7 @@ impl SimWorld {
 
     fn monitor(&mut self) {
         let m = &self.settings.monitor;
+        let dt = self.settings.physics.dt_s;
         let r = &mut self.record;
         for (i, foot) in self.truth.feet.iter().enumerate() {
             if foot.normal_force() > m.contact_force_threshold_n {
@@ -628,14 +645,20 @@ impl SimWorld {
                     r.anchor_W[i] = foot.p_WF;
                     r.anchor_normal_W[i] = foot.normal_W;
                 }
-                let d = foot.p_WF - r.anchor_W[i];
                 let n = r.anchor_normal_W[i];
-                let slip = (d - n * n.dot(&d)).norm();
+                let d = foot.p_WF - r.anchor_W[i];
+                let travel = (d - n * n.dot(&d)).norm();
+                r.max_foot_travel_m[i] = r.max_foot_travel_m[i].max(travel);
+                let n_now = foot.normal_W;
+                let v_c = foot.v_WF + foot.w_foot_W.cross(&(foot.p_W - foot.p_WF));
+                r.sliding_W[i] += (v_c - n_now * n_now.dot(&v_c)) * dt;
+                let slip = r.sliding_W[i].norm();
                 r.slip_m[i] = slip;
                 r.max_slip_m[i] = r.max_slip_m[i].max(slip);
             } else {
                 r.in_contact[i] = false;
                 r.slip_m[i] = 0.0;
+                r.sliding_W[i] = Vector3::zeros();
             }
         }
         let s = &self.truth.state;

@@ -93,7 +93,7 @@ impl FootProbe {
             .insert(
                 anchor,
                 body,
-                GenericJointBuilder::new(JointAxesMask::LOCKED_SPHERICAL_AXES).build(),
+                GenericJointBuilder::new(JointAxesMask::ANG_AXES).build(),
                 true,
             )
             .ok_or(SimError::RobotBuild {

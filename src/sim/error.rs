@@ -1,5 +1,6 @@
 //! Errors of the simulator.
 
+use crate::estimation::EstimationError;
 use crate::wbc::{Leg, WbcError};
 
 /// Result of the simulator's fallible operations.
@@ -62,6 +63,9 @@ pub enum SimError {
     /// An error of the robot model or the controller.
     #[error(transparent)]
     Wbc(#[from] WbcError),
+    /// An error of the estimators (e.g. building a cone for a driver).
+    #[error(transparent)]
+    Estimation(#[from] EstimationError),
 }
 
 /// Rejects NaN and infinite values.

@@ -1,0 +1,114 @@
+//! World behaviour: settings round-trip through serde and bad values are typed errors;
+//! bad torques leave the command unchanged; a robot without torques falls and the record
+//! says so; the robot stands in the flat start area of a random-wedge field; the control
+//! tick keeps 400 Hz on average at dt = 1 ms.
+#![cfg(feature = "sim")]
+
+use haptic_foothold::FrictionCone;
+use haptic_foothold::sim::{
+    PhysicsSettings, RandomWedgeSettings, SimError, SimSettings, SimWorld, StandingSettings,
+    TerrainSettings,
+};
+use haptic_foothold::wbc::{Controller, ControllerSettings, LegCommand, RobotModel, TrunkTarget};
+use nalgebra::{SVector, Vector3};
+
+#[test]
+fn settings_round_trip_and_reject_bad_values() {
+    let s = SimSettings::default();
+    let json = serde_json::to_string(&s).unwrap();
+    let back: SimSettings = serde_json::from_str(&json).unwrap();
+    assert_eq!(s, back);
+    let unknown = json.replacen("\"dt_s\"", "\"dt\"", 1);
+    assert!(serde_json::from_str::<SimSettings>(&unknown).is_err());
+    let model = RobotModel::quadruped().unwrap();
+    let bad = SimSettings {
+        physics: PhysicsSettings {
+            dt_s: f64::NAN,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    assert!(matches!(
+        SimWorld::new(&model, bad),
+        Err(SimError::NonFinite { what: "dt_s" })
+    ));
+    let bad = SimSettings {
+        physics: PhysicsSettings {
+            control_period_s: 1e-4,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    assert!(matches!(
+        SimWorld::new(&model, bad),
+        Err(SimError::OutOfRange {
+            what: "control_period_s",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn non_finite_torques_are_rejected_and_the_command_kept() {
+    let model = RobotModel::quadruped().unwrap();
+    let mut world = SimWorld::new(&model, SimSettings::default()).unwrap();
+    let tau = SVector::<f64, 12>::repeat(1.0);
+    world.apply(&tau).unwrap();
+    let mut bad = tau;
+    bad[4] = f64::NAN;
+    assert!(world.apply(&bad).is_err());
+    assert_eq!(world.applied_torques(), &tau);
+    // Beyond the actuators' limits: clipped.
+    world.apply(&SVector::repeat(1e4)).unwrap();
+    assert_eq!(world.applied_torques(), world.torque_limits());
+}
+
+#[test]
+fn without_torques_the_robot_falls_and_the_record_says_so() {
+    let model = RobotModel::quadruped().unwrap();
+    let mut world = SimWorld::new(&model, SimSettings::default()).unwrap();
+    world.stand(&StandingSettings::default()).unwrap();
+    while world.time() < 1.5 {
+        world.step_control_period().unwrap();
+    }
+    let r = world.record();
+    assert!(r.fell, "trunk height range {:?}", r.trunk_height_range_m);
+    assert!(r.fall_time_s.unwrap() < 1.5);
+    // The trunk box lands on the ground instead of passing through it.
+    assert!(world.ground_truth().state.p_WB.z > 0.05);
+}
+
+#[test]
+fn stands_in_the_start_area_of_a_random_wedge_field_at_400_hz() {
+    let model = RobotModel::quadruped().unwrap();
+    let settings = SimSettings {
+        terrain: TerrainSettings::RandomWedges(RandomWedgeSettings {
+            seed: 3,
+            ..Default::default()
+        }),
+        ..Default::default()
+    };
+    let mut world = SimWorld::new(&model, settings).unwrap();
+    let start = world.stand(&StandingSettings::default()).unwrap();
+    let mut controller = Controller::new(model, ControllerSettings::default()).unwrap();
+    let cone = FrictionCone::exact(Vector3::z(), 0.7).unwrap();
+    let legs = [LegCommand::Stance(cone); 4];
+    let trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
+    let mut steps = 0;
+    for _ in 0..800 {
+        let s = world.sense();
+        let out = controller.step(&s.controller_input(trunk, legs)).unwrap();
+        world.apply(&out.tau).unwrap();
+        steps += world.step_control_period().unwrap();
+    }
+    // 800 ticks of 2.5 ms at dt = 1 ms: 2000 steps, 2 s.
+    assert_eq!(steps, 2000);
+    assert!((world.time() - 2.0).abs() < 1e-9);
+    let r = world.record();
+    assert!(!r.fell);
+    assert!(r.max_slip_of(&haptic_foothold::wbc::Leg::ALL) < 0.2e-3);
+    assert!((world.ground_truth().state.p_WB - start.p_WB).norm() < 2e-3);
+    // Outside the start area the tiles are wedges with friction in the configured range.
+    let far = world.terrain().surface_at(2.6, 1.1).unwrap();
+    assert!(far.normal_W.z < 1.0 && (0.3..=0.9).contains(&far.mu));
+}

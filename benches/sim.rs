@@ -6,8 +6,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use haptic_foothold::FrictionCone;
 use haptic_foothold::sim::{
-    MonitorSettings, PhysicsSettings, SimSettings, SimWorld, SphereFootCompensation,
-    StandingSettings, TerrainSettings,
+    MonitorSettings, PhysicsSettings, SimSettings, SimWorld, StandingSettings, TerrainSettings,
 };
 use haptic_foothold::wbc::{Controller, ControllerSettings, LegCommand, RobotModel, TrunkTarget};
 use nalgebra::Vector3;
@@ -15,7 +14,6 @@ use nalgebra::Vector3;
 struct Standing {
     world: SimWorld,
     controller: Controller,
-    compensation: SphereFootCompensation,
     trunk: TrunkTarget,
     legs: [LegCommand; 4],
 }
@@ -37,13 +35,11 @@ impl Standing {
         };
         let mut world = SimWorld::new(&model, settings).unwrap();
         let start = world.stand(&StandingSettings::default()).unwrap();
-        let compensation = SphereFootCompensation::new(world.model(), world.foot_radii());
         let controller = Controller::new(model, ControllerSettings::default()).unwrap();
         let cone = FrictionCone::exact(Vector3::z(), 0.7).unwrap();
         Self {
             world,
             controller,
-            compensation,
             trunk: TrunkTarget::hold(start.p_WB, start.R_WB),
             legs: [LegCommand::Stance(cone); 4],
         }
@@ -58,11 +54,7 @@ impl Standing {
                 .controller
                 .step(&sensors.controller_input(self.trunk, self.legs))
                 .unwrap();
-            let extra = self
-                .compensation
-                .torques(&sensors, &self.legs, out.forces.as_ref())
-                .unwrap();
-            self.world.apply(&(out.tau + extra)).unwrap();
+            self.world.apply(&out.tau).unwrap();
             self.world.step_control_period().unwrap();
         }
         assert!(!self.world.record().fell);

@@ -3,17 +3,14 @@
 //! ground-truth contact forces stays within 1 % of m g, the trunk drifts less than 2 mm,
 //! and no foot slips more than 0.2 mm.
 //!
-//! The driver adds [`SphereFootCompensation`] to the controller's torques: the
-//! controller models a foot as a point at the sphere's centre, while the ground pushes
-//! at the sphere's surface; on the slope the missing moment alone would park the trunk
-//! about 5 mm off its target (see the adapter's docs).
+//! The controller puts each stance force at the sphere foot's contact point (`p_F - r n`),
+//! as the ground does; a point-foot model would park the trunk about 5 mm off its target
+//! on the slope.
 #![cfg(feature = "sim")]
 #![allow(non_snake_case)]
 
 use haptic_foothold::FrictionCone;
-use haptic_foothold::sim::{
-    SimSettings, SimWorld, SphereFootCompensation, StandingSettings, TerrainSettings, TileSpec,
-};
+use haptic_foothold::sim::{SimSettings, SimWorld, StandingSettings, TerrainSettings, TileSpec};
 use haptic_foothold::wbc::{
     Controller, ControllerSettings, Leg, LegCommand, RobotModel, TrunkTarget,
 };
@@ -52,16 +49,12 @@ fn stand(terrain: TerrainSettings, standing: StandingSettings) -> Standing {
     }
     let mut controller = Controller::new(model, ControllerSettings::default()).unwrap();
     let trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
-    let mut sphere_feet = SphereFootCompensation::new(world.model(), world.foot_radii());
     while world.time() < 10.0 - 1e-9 {
         let sensors = world.sense();
         let out = controller
             .step(&sensors.controller_input(trunk, legs))
             .unwrap();
-        let extra = sphere_feet
-            .torques(&sensors, &legs, out.forces.as_ref())
-            .unwrap();
-        world.apply(&(out.tau + extra)).unwrap();
+        world.apply(&out.tau).unwrap();
         world.step_control_period().unwrap();
     }
     let r = world.record();

@@ -14,14 +14,11 @@
 //!   [`EvaluationRecord`] (foot slip, falls, trunk height).
 //! - [`stand`]: a standing configuration on the terrain from the model's kinematics.
 //! - [`probe`]: [`FootProbe`], one pushed sphere foot, the friction test rig.
-//! - [`adapter`]: [`SphereFootCompensation`], the stance torques of a sphere foot's
-//!   contact-point moment, which the controller's point-foot model leaves out.
 //!
 //! rapier speaks glam; the conversions live in one private module (`math`), so
 //! every public type here is nalgebra `f64`. World frame: z up, gravity `(0, 0, -9.81)`,
 //! SI units. Contact forces `f` are ground reaction forces on the robot.
 
-pub mod adapter;
 pub mod error;
 mod math;
 pub mod probe;
@@ -31,7 +28,6 @@ pub mod stand;
 pub mod terrain;
 pub mod world;
 
-pub use adapter::SphereFootCompensation;
 pub use error::SimError;
 pub use probe::FootProbe;
 pub use robot::{RobotConfiguration, RobotSimSettings, RobotState};

@@ -2,6 +2,10 @@
 //! SOCP, stance torques `tau = -J_iᵀ f_i` plus gravity compensation, swing-foot
 //! Cartesian impedance, and the URDF's torque limits.
 //!
+//! A stance foot is a sphere of the URDF's foot radius `r`: the ground force acts at the
+//! contact point `p_F - r n` (n the cone's normal), which is where the SOCP takes its
+//! moment arm and whose Jacobian `J_C = J_F - [lever]x J_w` maps the force to torques.
+//!
 //! Frames and conventions as in [`crate::wbc::model`]: world W (z up), base B, joint
 //! angles ordered by [`Leg::ALL`] then base to foot.
 
@@ -349,7 +353,14 @@ impl Controller {
             let p_WF = *self.data.foot_position(leg);
             match &input.legs[i] {
                 LegCommand::Stance(cone) => {
-                    contacts[i] = Some(StanceContact { p_WF, cone: *cone });
+                    // A sphere foot touches the ground at `p_F - r n`, not at its centre.
+                    let p_WC = p_WF
+                        - cone.normal().into_inner()
+                            * self.model.leg(leg).foot_radius.unwrap_or(0.0);
+                    contacts[i] = Some(StanceContact {
+                        p_WF: p_WC,
+                        cone: *cone,
+                    });
                 }
                 LegCommand::Swing(sc) => {
                     let J = self.data.foot_jacobian(leg);
@@ -401,9 +412,21 @@ impl Controller {
         if let Some(sol) = &forces {
             for leg in Leg::ALL {
                 let i = leg.index();
-                if contacts[i].is_some() {
-                    let tau_leg = -(self.data.foot_jacobian(leg).transpose() * sol.force(leg))
+                if let Some(contact) = &contacts[i] {
+                    let f = sol.force(leg);
+                    // tau = -J_Cᵀ f for the contact point C = F + lever of the sphere foot:
+                    // -J_Fᵀ f minus the joint-axis components of the moment lever × f.
+                    let lever = contact.p_WF - self.data.foot_position(leg);
+                    let moment = lever.cross(f);
+                    let mut tau_leg = -(self.data.foot_jacobian(leg).transpose() * f)
                         + self.data.gravity_torques(leg);
+                    for k in 0..3 {
+                        if let Some(X_WJ) = self.data.joint_pose(leg, k) {
+                            let axis_W =
+                                X_WJ.rotation * self.model.leg(leg).joints[k].axis_J.into_inner();
+                            tau_leg[k] -= axis_W.dot(&moment);
+                        }
+                    }
                     tau.fixed_rows_mut::<3>(3 * i).copy_from(&tau_leg);
                 }
             }

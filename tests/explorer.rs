@@ -52,9 +52,14 @@ impl Foot {
                     self.p = target;
                     self.f = Vector3::zeros();
                 } else {
+                    // Pressed into the ground: a foot already on it sticks where it landed
+                    // (friction holds a foot pushed mostly along the normal); one arriving
+                    // lands where its command crosses the surface.
                     let n = g.normal_at(&target).into_inner();
-                    self.p = target - n * h;
-                    self.f = n * (-h * K_SWING);
+                    if g.height(&self.p) > 1e-12 {
+                        self.p = target - n * h;
+                    }
+                    self.f = n * (-g.height(&target).min(0.0) * K_SWING);
                 }
             }
             Tracking::ForceOnly => {

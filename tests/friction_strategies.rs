@@ -114,7 +114,7 @@ fn bisection_posterior_brackets_the_truth_without_noise() {
         misdetection: 0.0,
         ..Default::default()
     });
-    for mu_true in [0.15, 0.33, 0.61, 0.97, 1.3] {
+    for mu_true in [0.15, 0.33, 0.61, 0.97, 1.05] {
         let mut est = FrictionEstimator::new(&s).unwrap();
         while !est.is_done() {
             let r = est.next_ratio();
@@ -128,6 +128,19 @@ fn bisection_posterior_brackets_the_truth_without_noise() {
         );
         assert!(e.confidence >= 0.95 - 1e-9);
         assert!(e.slides <= 12, "{} slides", e.slides);
+    }
+    // A coefficient above the prior's range is reported conservatively, at most mu_hi.
+    for mu_true in [1.3, 3.0] {
+        let mut est = FrictionEstimator::new(&s).unwrap();
+        while !est.is_done() {
+            let r = est.next_ratio();
+            est.observe(r <= mu_true).unwrap();
+        }
+        let e = est.estimate();
+        assert!(
+            e.mu <= BisectionFriction::default().mu_hi && e.mu <= mu_true,
+            "{e:?}"
+        );
     }
 }
 

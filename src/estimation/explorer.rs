@@ -22,7 +22,7 @@ use super::touch::{ContactDetector, ContactDetectorSettings, MAX_TOUCHES, TouchP
 pub struct SlideSettings {
     /// Length of one slide command, m. Default 0.015.
     pub length_m: f64,
-    /// Commanded sliding speed, m/s. Default 0.1.
+    /// Commanded sliding speed, m/s. Default 0.12.
     pub speed_mps: f64,
     /// Tangential stiffness `K` of the impedance law, N/m. Default 2000.
     pub stiffness_npm: f64,
@@ -32,10 +32,11 @@ pub struct SlideSettings {
     pub max_normal_force_n: f64,
     /// Normal force held while settling between slides, N. Default 20.
     pub preload_n: f64,
-    /// Time to settle (press with the preload) before each slide, s. Default 0.04.
+    /// Time to settle (press with the preload) before each slide, s. Default 0.025.
     pub settle_s: f64,
     /// A slide is "stuck" (`z = 1`) when the mean tangential velocity mismatch over its
-    /// second half is at least this fraction of the commanded speed. Default 0.5.
+    /// second half is at least this fraction of the commanded speed (the foot moved at
+    /// under a quarter of it). Default 0.75.
     pub mismatch_fraction: f64,
 }
 
@@ -43,13 +44,13 @@ impl Default for SlideSettings {
     fn default() -> Self {
         Self {
             length_m: 0.015,
-            speed_mps: 0.1,
+            speed_mps: 0.12,
             stiffness_npm: 2000.0,
             damping_nspm: 150.0,
             max_normal_force_n: 80.0,
             preload_n: 20.0,
-            settle_s: 0.04,
-            mismatch_fraction: 0.5,
+            settle_s: 0.025,
+            mismatch_fraction: 0.75,
         }
     }
 }
@@ -92,13 +93,13 @@ impl SlideSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MotionSettings {
-    /// Approach speed along the normal guess, m/s. Default 0.15.
+    /// Approach speed along the normal guess, m/s. Default 0.25.
     pub approach_speed_mps: f64,
-    /// Average speed of the moves between touches, m/s. Default 0.4.
+    /// Average speed of the moves between touches, m/s. Default 0.8.
     pub transfer_speed_mps: f64,
-    /// Shortest move between touches, s. Default 0.06.
+    /// Shortest move between touches, s. Default 0.04.
     pub min_transfer_s: f64,
-    /// Lift along the normal after a touch before moving on, m. Default 0.015.
+    /// Lift along the normal after a touch before moving on, m. Default 0.01.
     pub retract_m: f64,
     /// The approach gives up this far below `p*` (along the approach), m. Default 0.1.
     pub max_depth_m: f64,
@@ -107,10 +108,10 @@ pub struct MotionSettings {
 impl Default for MotionSettings {
     fn default() -> Self {
         Self {
-            approach_speed_mps: 0.15,
-            transfer_speed_mps: 0.4,
-            min_transfer_s: 0.06,
-            retract_m: 0.015,
+            approach_speed_mps: 0.25,
+            transfer_speed_mps: 0.8,
+            min_transfer_s: 0.04,
+            retract_m: 0.01,
             max_depth_m: 0.1,
         }
     }
@@ -203,6 +204,17 @@ pub struct FootCommand {
     pub force_W: Vector3<f64>,
     /// How to track it.
     pub tracking: Tracking,
+}
+
+/// The outcome of one slide, for logs and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SlideOutcome {
+    /// The tangential/normal force ratio the slide applied.
+    pub ratio: f64,
+    /// Whether the foot stuck (`z = 1`).
+    pub stuck: bool,
+    /// Mean tangential velocity mismatch over the slide's second half, m/s.
+    pub mean_mismatch_mps: f64,
 }
 
 /// Why an exploration ended without a usable estimate of the whole foothold.
@@ -348,6 +360,7 @@ pub struct Explorer {
     slide_sign: f64,
     slide_axis_W: Unit<Vector3<f64>>,
     max_normal_force_n: f64,
+    last_slide: Option<SlideOutcome>,
 }
 
 impl Explorer {
@@ -371,6 +384,7 @@ impl Explorer {
             slide_sign: 1.0,
             slide_axis_W: Vector3::x_axis(),
             max_normal_force_n: settings.slide.max_normal_force_n,
+            last_slide: None,
         })
     }
 
@@ -393,6 +407,16 @@ impl Explorer {
     /// The friction estimator (for its posterior, e.g. in plots).
     pub fn friction(&self) -> &FrictionEstimator {
         &self.friction
+    }
+
+    /// The outcome of the most recent slide of this exploration, if any.
+    pub fn last_slide(&self) -> Option<&SlideOutcome> {
+        self.last_slide.as_ref()
+    }
+
+    /// The normal-force cap in force for the slides, N.
+    pub fn normal_force_cap(&self) -> f64 {
+        self.max_normal_force_n
     }
 
     /// The estimate so far (final once [`Self::is_done`]).
@@ -440,6 +464,7 @@ impl Explorer {
         self.last_time_s = f64::NEG_INFINITY;
         self.slide_sign = 1.0;
         self.max_normal_force_n = self.settings.slide.max_normal_force_n;
+        self.last_slide = None;
         let angle = self.settings.pattern.initial_angle(0);
         self.begin_transfer(foot_W, angle, time_s);
         Ok(())
@@ -556,8 +581,15 @@ impl Explorer {
             samples += 1;
         }
         if t - t0 >= s.duration() && samples > 0 {
-            let stuck = mismatch_sum / samples as f64 >= s.mismatch_fraction * s.speed_mps;
+            let mean_mismatch = mismatch_sum / samples as f64;
+            let stuck = mean_mismatch >= s.mismatch_fraction * s.speed_mps;
+            let ratio = self.friction.next_ratio();
             self.friction.observe(stuck)?;
+            self.last_slide = Some(SlideOutcome {
+                ratio,
+                stuck,
+                mean_mismatch_mps: mean_mismatch,
+            });
             self.report.slides = self.friction.slides();
             self.slide_sign = -self.slide_sign;
             if self.friction.is_done() {
@@ -680,12 +712,21 @@ impl Explorer {
         };
         let mut target = self.settings.pattern.target(&self.p_star_W, angle);
         if k > 0 {
-            // Hover above the surface the touches so far predict (through their centroid,
-            // normal to the current guess), not above p*: shorter approaches.
+            // Hover above the surface the touches so far predict, not above p*: shorter
+            // approaches. The plane through the contacts once there are three (it needs no
+            // criterion), before that the plane through their centroid normal to the guess.
             let contacts = &self.report.contacts_W[..k];
-            let centroid = contacts.iter().fold(Vector3::zeros(), |a, c| a + c) / k as f64;
-            let nz = n.z.max(0.2);
-            let dz = -(n.x * (target.x - centroid.x) + n.y * (target.y - centroid.y)) / nz;
+            let (centroid, normal) = match fit_plane(contacts, &Vector3::z(), &self.settings.plane)
+            {
+                Ok(fit) => (fit.centroid_W, fit.normal_W.into_inner()),
+                Err(_) => (
+                    contacts.iter().fold(Vector3::zeros(), |a, c| a + c) / k as f64,
+                    n,
+                ),
+            };
+            let nz = normal.z.max(0.2);
+            let dz =
+                -(normal.x * (target.x - centroid.x) + normal.y * (target.y - centroid.y)) / nz;
             target.z = centroid.z + dz + self.settings.pattern.hover_height_m;
         }
         let transfer = Segment {

@@ -42,9 +42,10 @@ impl Default for PaperFriction {
 /// Bisection on a grid posterior over `mu*`.
 ///
 /// The likelihood of a stick at probe ratio `m` is
-/// `P(z = 1 | mu*) = p + (1 - 2p) Phi((mu*/m - 1) / sigma_r)`: the applied ratio is off by a
-/// relative Gaussian error `sigma_r` and the slip detector flips its answer with probability
-/// `p`. The next probe is the posterior `probe_quantile`; the reported coefficient is the
+/// `P(z = 1 | mu*) = p + (1 - 2p) Phi(((1 + c) mu*/m - 1) / sigma_r)`: the applied ratio is
+/// off by a relative Gaussian error `sigma_r`, a foot pushed at most a fraction `c` above
+/// `mu*` creeps too slowly for the slip detector and reads as stuck, and the detector flips
+/// its answer with probability `p`. The next probe is the posterior `probe_quantile`; the reported coefficient is the
 /// lower quantile `1 - confidence`, so `P(mu* >= mu_est) >= confidence` under the model.
 /// It stops when the reported value is within `tolerance` of the posterior median.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -52,14 +53,18 @@ impl Default for PaperFriction {
 pub struct BisectionFriction {
     /// Lower end of the prior (uniform) over `mu*`. Default 0.05.
     pub mu_lo: f64,
-    /// Upper end of the prior over `mu*`. Default 1.5.
+    /// Upper end of the prior over `mu*`. Default 1.2.
     pub mu_hi: f64,
-    /// Grid cells over `[mu_lo, mu_hi]` (8 to 100 000). Default 580 (0.0025 wide).
+    /// Grid cells over `[mu_lo, mu_hi]` (8 to 100 000). Default 460 (0.0025 wide).
     pub grid_cells: usize,
     /// Relative standard deviation of the applied force ratio. Default 0.02.
     pub ratio_sigma: f64,
     /// Probability that the slip detector gives the wrong answer, in [0, 0.5). Default 0.03.
     pub misdetection: f64,
+    /// Relative excess `c` of the ratio over `mu*` below which a slide creeps too slowly to
+    /// read as a slip, in [0, 0.5). Default 0.03 (measured in the simulator: at 1.7 %
+    /// over `mu*` the foot creeps at an eighth of the commanded speed, at 3 % at a sixth).
+    pub creep_fraction: f64,
     /// Posterior quantile probed next, in (0, 1). Default 0.5 (bisection).
     pub probe_quantile: f64,
     /// `P(mu* >= mu_est)` to guarantee, in (0.5, 1). Default 0.95.
@@ -74,10 +79,11 @@ impl Default for BisectionFriction {
     fn default() -> Self {
         Self {
             mu_lo: 0.05,
-            mu_hi: 1.5,
-            grid_cells: 580,
+            mu_hi: 1.2,
+            grid_cells: 460,
             ratio_sigma: 0.02,
             misdetection: 0.03,
+            creep_fraction: 0.03,
             probe_quantile: 0.5,
             confidence: 0.95,
             tolerance: 0.02,
@@ -146,6 +152,13 @@ impl FrictionStrategy {
                 }
                 positive("ratio_sigma", b.ratio_sigma)?;
                 in_range("misdetection", b.misdetection, 0.0, 0.5 - 1e-9, "[0, 0.5)")?;
+                in_range(
+                    "creep_fraction",
+                    b.creep_fraction,
+                    0.0,
+                    0.5 - 1e-9,
+                    "[0, 0.5)",
+                )?;
                 in_range(
                     "probe_quantile",
                     b.probe_quantile,
@@ -405,7 +418,7 @@ impl BisectionState {
         let s = self.settings;
         for i in 0..self.log_weights.len() {
             let mu = self.cell_centre(i);
-            let p_stick = normal_cdf((mu / ratio - 1.0) / s.ratio_sigma);
+            let p_stick = normal_cdf(((1.0 + s.creep_fraction) * mu / ratio - 1.0) / s.ratio_sigma);
             let p_z1 = s.misdetection + (1.0 - 2.0 * s.misdetection) * p_stick;
             let like = if stuck { p_z1 } else { 1.0 - p_z1 };
             self.log_weights[i] += like.max(1e-300).ln();

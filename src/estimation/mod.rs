@@ -24,7 +24,7 @@ pub use cone::{FrictionCone, surface_frame};
 pub use error::EstimationError;
 pub use explorer::{
     ExplorationFailure, Explorer, ExplorerSettings, FootCommand, FootMeasurement, FootholdEstimate,
-    MotionSettings, SlideSettings, Tracking,
+    MotionSettings, SlideOutcome, SlideSettings, Tracking,
 };
 pub use friction::{
     BisectionFriction, FrictionEstimate, FrictionEstimator, FrictionStrategy, PaperFriction,

@@ -10,9 +10,10 @@ use super::error::{EstimationError, Result, finite, in_range, positive};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TouchPattern {
-    /// Radius `a` of the pattern, m (about the foot size). Default 0.04.
+    /// Radius `a` of the pattern, m (about the foot size). Default 0.05.
     pub radius_m: f64,
-    /// Height `z` of each approach's start above `p*`, m. Default 0.03.
+    /// Height `z` of each approach's start above `p*` (after the first touch: above the
+    /// surface the touches so far predict), m. Default 0.02.
     pub hover_height_m: f64,
     /// Touches made before the first fit, `K >= 3`. Default 4.
     pub initial_touches: usize,
@@ -28,8 +29,8 @@ pub const MAX_TOUCHES: usize = 32;
 impl Default for TouchPattern {
     fn default() -> Self {
         Self {
-            radius_m: 0.04,
-            hover_height_m: 0.03,
+            radius_m: 0.05,
+            hover_height_m: 0.02,
             initial_touches: 4,
             max_touches: 16,
             first_angle_rad: 0.0,

@@ -169,6 +169,51 @@ pub fn incentre(a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>) -> (Vector
     (centre, area2 / perimeter)
 }
 
+/// The point of the horizontal triangle `tri` shrunk by `margin_m` (every edge moved
+/// inward by the margin) closest to `p`: `p` itself when it already has the margin, so
+/// the centre of mass moves no further than it must.
+///
+/// # Errors
+/// [`PlanningError::SupportTooSmall`] when the triangle's inradius is below the margin.
+pub fn support_point(
+    tri: &[Vector2<f64>; 3],
+    p: &Vector2<f64>,
+    margin_m: f64,
+) -> Result<Vector2<f64>> {
+    let (centre, inradius) = incentre(&tri[0], &tri[1], &tri[2]);
+    if inradius.is_nan() || margin_m.is_nan() || inradius <= margin_m {
+        return Err(PlanningError::SupportTooSmall {
+            inradius_m: inradius,
+            margin_m,
+        });
+    }
+    let scale = (inradius - margin_m) / inradius;
+    let v = [
+        centre + (tri[0] - centre) * scale,
+        centre + (tri[1] - centre) * scale,
+        centre + (tri[2] - centre) * scale,
+    ];
+    let orientation = (v[1] - v[0]).perp(&(v[2] - v[0])).signum();
+    let inside = (0..3).all(|k| (v[(k + 1) % 3] - v[k]).perp(&(p - v[k])) * orientation >= 0.0);
+    if inside {
+        return Ok(*p);
+    }
+    let mut best = v[0];
+    let mut best_d = f64::INFINITY;
+    for k in 0..3 {
+        let (a, b) = (v[k], v[(k + 1) % 3]);
+        let e = b - a;
+        let t = ((p - a).dot(&e) / e.norm_squared()).clamp(0.0, 1.0);
+        let q = a + e * t;
+        let d = (q - p).norm_squared();
+        if d < best_d {
+            best_d = d;
+            best = q;
+        }
+    }
+    Ok(best)
+}
+
 impl FootstepPlanner for CrawlPlanner {
     fn next_step(
         &mut self,

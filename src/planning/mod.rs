@@ -9,6 +9,7 @@ pub mod swing;
 
 pub use crawl::{
     CRAWL_ORDER, CrawlPlanner, CrawlSettings, FootstepPlanner, PlannedStep, PlannerState, incentre,
+    support_point,
 };
 pub use error::PlanningError;
 pub use haptic::{

@@ -20,6 +20,7 @@
 //! SI units. Contact forces `f` are ground reaction forces on the robot.
 
 pub mod error;
+pub mod exploration;
 mod math;
 pub mod probe;
 pub mod robot;
@@ -29,6 +30,10 @@ pub mod terrain;
 pub mod world;
 
 pub use error::SimError;
+pub use exploration::{
+    ExplorationResult, ProbeDriver, ProbeSettings, ProbeSite, ProbeTick, TrialSettings, TrialSpec,
+    run_exploration_trial, run_trials, sim_explorer_settings,
+};
 pub use probe::FootProbe;
 pub use robot::{RobotConfiguration, RobotSimSettings, RobotState};
 pub use sensors::{SensorNoiseSettings, Sensors};

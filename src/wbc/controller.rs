@@ -129,6 +129,10 @@ pub struct SwingCommand {
     /// Whether the foot pushes on the ground (a probing foot): the reaction `-F` then
     /// enters the stance-force balance as a known external force at the foot.
     pub pushes_on_ground: bool,
+    /// Outward normal of the surface the foot touches, world (unit), when it is in
+    /// contact: the force then acts at the sphere foot's contact point `p_F - r n`, and
+    /// the torques are those of that point (`None`: at the foot centre, for free swings).
+    pub contact_normal_W: Option<Vector3<f64>>,
 }
 
 impl SwingCommand {
@@ -146,6 +150,7 @@ impl SwingCommand {
             damping: Matrix3::identity() * damping,
             f_ff_W: Vector3::zeros(),
             pushes_on_ground: false,
+            contact_normal_W: None,
         }
     }
 
@@ -159,11 +164,26 @@ impl SwingCommand {
             damping: Matrix3::zeros(),
             f_ff_W,
             pushes_on_ground,
+            contact_normal_W: None,
         }
+    }
+
+    /// The same command with the foot touching a surface of outward normal `normal_W`
+    /// (world; normalised here, a zero vector means no contact point correction).
+    pub fn touching(mut self, normal_W: Vector3<f64>) -> Self {
+        let norm = normal_W.norm();
+        self.contact_normal_W = if norm > 0.0 && norm.is_finite() {
+            Some(normal_W / norm)
+        } else {
+            None
+        };
+        self
     }
 }
 
 /// What one leg does this tick.
+// Kept by value in a fixed array of four: boxing the larger variant would allocate every tick.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum LegCommand {
     /// The foot stands on a foothold with this friction cone.
@@ -331,7 +351,8 @@ impl Controller {
                         .chain(sc.v_WF_des.iter())
                         .chain(sc.stiffness.iter())
                         .chain(sc.damping.iter())
-                        .chain(sc.f_ff_W.iter()),
+                        .chain(sc.f_ff_W.iter())
+                        .chain(sc.contact_normal_W.iter().flat_map(|n| n.iter())),
                 )?;
             }
         }
@@ -369,10 +390,25 @@ impl Controller {
                     let F = sc.stiffness * (sc.p_WF_des - p_WF)
                         + sc.damping * (sc.v_WF_des - v_WF)
                         + sc.f_ff_W;
-                    let tau_leg = J.transpose() * F + self.data.gravity_torques(leg);
+                    let mut tau_leg = J.transpose() * F + self.data.gravity_torques(leg);
+                    // In contact, F acts at the sphere's contact point p_F + lever.
+                    let lever = sc.contact_normal_W.map_or_else(Vector3::zeros, |n| {
+                        -n * self.model.leg(leg).foot_radius.unwrap_or(0.0)
+                    });
+                    let moment = lever.cross(&F);
+                    for k in 0..3 {
+                        if let Some(X_WJ) = self.data.joint_pose(leg, k) {
+                            let axis_W =
+                                X_WJ.rotation * self.model.leg(leg).joints[k].axis_J.into_inner();
+                            tau_leg[k] += axis_W.dot(&moment);
+                        }
+                    }
                     tau.fixed_rows_mut::<3>(3 * i).copy_from(&tau_leg);
                     if sc.pushes_on_ground {
-                        let e = ExternalForce { p_W: p_WF, f_W: -F };
+                        let e = ExternalForce {
+                            p_W: p_WF + lever,
+                            f_W: -F,
+                        };
                         external[i] = Some(e);
                         ext_list[n_ext] = e;
                         n_ext += 1;

@@ -132,7 +132,7 @@ fn shifted_footholds_are_distinct_and_bounded() {
         seen.push(s.foothold_W);
         k += 1;
     }
-    assert_eq!(k, 7);
+    assert_eq!(k, 13);
     assert!(planner.shifted(&step, 0).is_none());
     let plugin = HapticPlugin::new(
         planner,
@@ -244,7 +244,7 @@ fn plugin_rejects_edges_steep_slopes_uncertain_and_missing_ground() {
         p.judge(&step, &edge).unwrap(),
         Decision::Rejected(RejectReason::NonPlanar { .. })
     ));
-    // 0.35 rad with mu 0.4: tan(0.35 + atan 0.15 + 0.05) = 0.59 > 0.4.
+    // 0.35 rad with mu 0.4: tan(0.35 + atan 0.1 + 0.03) = 0.50 > 0.4.
     let steep = estimate(slope_normal(0.35, 1.0), 0.4, 0.02);
     match p.judge(&step, &steep).unwrap() {
         Decision::Rejected(RejectReason::TooSteep {

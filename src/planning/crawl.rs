@@ -72,16 +72,21 @@ pub trait FootstepPlanner {
 #[serde(default, deny_unknown_fields)]
 pub struct CrawlSettings {
     /// Forward distance of one gait cycle (each foot moves this far), and the longest
-    /// step, m. Default 0.15.
+    /// step, m. Default 0.191: a quarter of the default stance length, so a hind foot
+    /// lands where a front foot stood four cycles before (and reuses its exploration).
     pub stride_m: f64,
     /// Nominal foot positions relative to the base, base frame (x forward, y left), m,
-    /// by [`Leg::index`]. Default: a stance 0.72 m long and 0.44 m wide.
+    /// by [`Leg::index`]. Default: the nominal stance of `assets/quadruped.urdf`, 0.764 m
+    /// long and 0.432 m wide.
     pub nominal_feet_B: [[f64; 2]; 4],
     /// Smallest horizontal distance from the COM target to the support triangle's
     /// edges, m. Default 0.04.
     pub com_margin_m: f64,
     /// Distance by which a rejected foothold is moved per shift, m. Default 0.07.
     pub shift_m: f64,
+    /// The heading is taken toward the goal as seen from at least this far away, m
+    /// (a small sideways offset then turns the body only a little). Default 1.0.
+    pub heading_lookahead_m: f64,
     /// The goal is reached when the centre of the four feet is this close to it
     /// (horizontally), m.
     /// Default 0.05.
@@ -91,10 +96,16 @@ pub struct CrawlSettings {
 impl Default for CrawlSettings {
     fn default() -> Self {
         Self {
-            stride_m: 0.15,
-            nominal_feet_B: [[0.36, 0.22], [0.36, -0.22], [-0.36, 0.22], [-0.36, -0.22]],
+            stride_m: 0.191,
+            nominal_feet_B: [
+                [0.382, 0.216],
+                [0.382, -0.216],
+                [-0.382, 0.216],
+                [-0.382, -0.216],
+            ],
             com_margin_m: 0.04,
             shift_m: 0.07,
+            heading_lookahead_m: 1.0,
             goal_tolerance_m: 0.05,
         }
     }
@@ -229,7 +240,11 @@ impl FootstepPlanner for CrawlPlanner {
         if distance <= self.settings.goal_tolerance_m {
             return Ok(None);
         }
-        let yaw = to_goal.y.atan2(to_goal.x);
+        // Head for the goal, but through a point at least `heading_lookahead_m` ahead, so
+        // a sideways offset near the goal does not turn the body.
+        let yaw = to_goal
+            .y
+            .atan2(to_goal.x.abs().max(self.settings.heading_lookahead_m) * to_goal.x.signum());
         let leg = CRAWL_ORDER[self.phase];
         // The stance triangle of the other three feet.
         let mut others = [Vector2::zeros(); 3];
@@ -290,11 +305,17 @@ impl FootstepPlanner for CrawlPlanner {
             [-D, D],
             [-D, -D],
         ];
+        // Attempts 1-6 at one shift distance, 7-12 at twice it.
         let k = attempt.checked_sub(1)? as usize;
-        let d = DIRS.get(k)?;
+        let ring = 1.0 + (k / DIRS.len()) as f64;
+        let d = if k < 2 * DIRS.len() {
+            DIRS[k % DIRS.len()]
+        } else {
+            return None;
+        };
         let side = self.settings.nominal_feet_B[step.leg.index()][1].signum();
         let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), step.yaw_rad);
-        let shift = rot * Vector3::new(d[0], d[1] * side, 0.0) * self.settings.shift_m;
+        let shift = rot * Vector3::new(d[0], d[1] * side, 0.0) * (self.settings.shift_m * ring);
         Some(PlannedStep {
             foothold_W: step.foothold_W + shift,
             shift: attempt,

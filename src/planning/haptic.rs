@@ -13,7 +13,7 @@ use crate::wbc::Leg;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HapticPluginSettings {
-    /// Shifted footholds tried after a rejection before the step is given up. Default 4.
+    /// Shifted footholds tried after a rejection before the step is given up. Default 8.
     pub max_retries: u32,
     /// A planned foothold this close (horizontally) to an explored one reuses its
     /// estimate, m. Default 0.03.
@@ -25,10 +25,10 @@ pub struct HapticPluginSettings {
     /// Default 0.8.
     pub min_mu_confidence: f64,
     /// Lateral force the next stance may need, as a fraction of its vertical force
-    /// (trunk accelerations, the crawl's COM shifts). Default 0.15.
+    /// (trunk accelerations, the crawl's COM shifts). Default 0.1.
     pub lateral_force_fraction: f64,
     /// Extra angle kept between the needed force and the cone's boundary, rad.
-    /// Default 0.05.
+    /// Default 0.03.
     pub friction_margin_rad: f64,
     /// Judge steepness with the shrunk coefficient `tan(atan(mu) - delta)` (safe under the
     /// normal's error bound) rather than `mu` itself. Default true.
@@ -38,12 +38,12 @@ pub struct HapticPluginSettings {
 impl Default for HapticPluginSettings {
     fn default() -> Self {
         Self {
-            max_retries: 4,
+            max_retries: 8,
             reuse_radius_m: 0.03,
             max_angle_error_rad: 0.1,
             min_mu_confidence: 0.8,
-            lateral_force_fraction: 0.15,
-            friction_margin_rad: 0.05,
+            lateral_force_fraction: 0.1,
+            friction_margin_rad: 0.03,
             use_shrunk_cone: true,
         }
     }

@@ -1,6 +1,7 @@
 //! Errors of the simulator.
 
 use crate::estimation::EstimationError;
+use crate::planning::PlanningError;
 use crate::wbc::{Leg, WbcError};
 
 /// Result of the simulator's fallible operations.
@@ -66,6 +67,9 @@ pub enum SimError {
     /// An error of the estimators (e.g. building a cone for a driver).
     #[error(transparent)]
     Estimation(#[from] EstimationError),
+    /// An error of the footstep planning.
+    #[error(transparent)]
+    Planning(#[from] PlanningError),
 }
 
 /// Rejects NaN and infinite values.

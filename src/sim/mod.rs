@@ -27,6 +27,7 @@ pub mod robot;
 pub mod sensors;
 pub mod stand;
 pub mod terrain;
+pub mod walk;
 pub mod world;
 
 pub use error::SimError;
@@ -41,6 +42,7 @@ pub use stand::{StandingSettings, standing_configuration};
 pub use terrain::{
     RandomWedgeSettings, SlopeSettings, SurfaceSample, Terrain, TerrainSettings, TileId, TileSpec,
 };
+pub use walk::{FootholdRecord, GaitSettings, WalkReport, WalkSettings, walk};
 pub use world::{
     EvaluationRecord, FootContactTruth, GroundTruth, MonitorSettings, PhysicsSettings, SimSettings,
     SimWorld, TraceSample, yaw_rotation,

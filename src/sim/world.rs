@@ -582,6 +582,19 @@ impl SimWorld {
         self.record = r;
     }
 
+    /// Starts a new contact episode for one foot where it stands now (its current slip
+    /// becomes 0; the maxima are kept): a driver calls it when the foot becomes a stance
+    /// foot, so probing slides before do not count as stance slip.
+    pub fn restart_contact_episode(&mut self, leg: Leg) {
+        let i = leg.index();
+        let foot = &self.truth.feet[i];
+        let r = &mut self.record;
+        r.slip_m[i] = 0.0;
+        r.sliding_W[i] = Vector3::zeros();
+        r.anchor_W[i] = foot.p_WF;
+        r.anchor_normal_W[i] = foot.normal_W;
+    }
+
     /// Direct access to rapier's world (for tests and advanced drivers; changing it may
     /// break the world's invariants).
     pub fn physics_mut(&mut self) -> &mut PhysicsWorld {

@@ -37,6 +37,10 @@ pub struct ControllerSettings {
     /// Fraction of each URDF torque limit (`effort`) the controller may command,
     /// in `(0, 1]`. Default 1.
     pub torque_limit_fraction: f64,
+    /// Largest force of a swing foot's impedance part `K (p_des - p) + D (v_des - v)`, N
+    /// (the feed-forward force is not limited): a swing foot that hits an unseen edge
+    /// pushes the robot with at most this. Default 30.
+    pub max_swing_impedance_force_n: f64,
     /// The stance-force SOCP. Default [`StanceForceSettings::default`].
     pub stance: StanceForceSettings,
 }
@@ -49,6 +53,7 @@ impl Default for ControllerSettings {
             kp_angular: [400.0, 400.0, 300.0],
             kd_angular: [40.0, 40.0, 30.0],
             torque_limit_fraction: 1.0,
+            max_swing_impedance_force_n: 30.0,
             stance: StanceForceSettings::default(),
         }
     }
@@ -71,6 +76,13 @@ impl ControllerSettings {
                 in_range(what, x, 0.0, 1e7, "[0, 1e7]")?;
             }
         }
+        in_range(
+            "max_swing_impedance_force_n",
+            self.max_swing_impedance_force_n,
+            0.0,
+            1e5,
+            "[0, 1e5] N",
+        )?;
         in_range(
             "torque_limit_fraction",
             self.torque_limit_fraction,
@@ -387,9 +399,13 @@ impl Controller {
                     let J = self.data.foot_jacobian(leg);
                     let qd_leg = input.qd.fixed_rows::<3>(3 * i).into_owned();
                     let v_WF = input.v_WB + input.w_WB.cross(&(p_WF - input.p_WB)) + J * qd_leg;
-                    let F = sc.stiffness * (sc.p_WF_des - p_WF)
-                        + sc.damping * (sc.v_WF_des - v_WF)
-                        + sc.f_ff_W;
+                    let mut F_imp =
+                        sc.stiffness * (sc.p_WF_des - p_WF) + sc.damping * (sc.v_WF_des - v_WF);
+                    let limit = self.settings.max_swing_impedance_force_n;
+                    if F_imp.norm() > limit {
+                        F_imp *= limit / F_imp.norm();
+                    }
+                    let F = F_imp + sc.f_ff_W;
                     let mut tau_leg = J.transpose() * F + self.data.gravity_torques(leg);
                     // In contact, F acts at the sphere's contact point p_F + lever.
                     let lever = sc.contact_normal_W.map_or_else(Vector3::zeros, |n| {

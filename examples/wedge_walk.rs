@@ -1,0 +1,280 @@
+//! The crate's main job: a quadruped walks over unknown random-wedge terrain, feeling
+//! each foothold before it trusts it.
+//!
+//! `cargo run --release --example wedge_walk` walks a seeded field about 3 m long and
+//! prints one line per foothold and a summary. `--fixed-cone 0.7` runs the open-source
+//! controllers' configuration (flat-ground normal, one fixed mu, no exploration) on the
+//! same terrain. The exit code is non-zero if the robot falls.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use haptic_foothold::sim::terrain::{Terrain, TerrainSettings};
+use haptic_foothold::sim::{FootholdRecord, WalkReport, WalkSettings, walk};
+use haptic_foothold::wbc::RobotModel;
+use plotters::prelude::*;
+use serde::Serialize;
+
+/// Command-line flags.
+#[derive(Parser, Debug)]
+#[command(about = "Walk a quadruped over unknown random wedges, exploring each foothold")]
+struct Args {
+    /// Seed of the terrain (and of the sensor noise, unless the config sets it).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Distance to walk along x, m.
+    #[arg(long)]
+    length: Option<f64>,
+    /// Write the report as JSON to this path.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Write a top view (tiles shaded by mu, footholds by decision) as SVG to this path.
+    #[arg(long)]
+    svg: Option<PathBuf>,
+    /// A TOML file with any of the settings (see --print-config).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Print the default settings as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// The open-source controllers' configuration: flat-ground normal and this fixed mu
+    /// at every foothold, no exploration.
+    #[arg(long)]
+    fixed_cone: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct JsonFoothold<'a> {
+    leg: &'a str,
+    decision: &'a str,
+    reason: Option<String>,
+    normal_err_sq: f64,
+    mu_true: f64,
+    mu_est: f64,
+    touches: usize,
+    slides: u32,
+    x: f64,
+    y: f64,
+}
+
+#[derive(Serialize)]
+struct JsonReport<'a> {
+    seed: u64,
+    fell: bool,
+    reached_goal: bool,
+    stop_reason: &'a str,
+    fixed_cone: Option<f64>,
+    distance_m: f64,
+    sim_time_s: f64,
+    wall_time_s: f64,
+    max_stance_slip_m: f64,
+    footholds: Vec<JsonFoothold<'a>>,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(fell) => {
+            if fell {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn settings(args: &Args) -> Result<WalkSettings, Box<dyn std::error::Error>> {
+    let mut s = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+            toml::from_str::<WalkSettings>(&text).map_err(|e| format!("{}: {e}", path.display()))?
+        }
+        None => WalkSettings::default(),
+    };
+    if let Some(seed) = args.seed {
+        s.terrain.seed = seed;
+        s.sensors.seed = seed;
+    }
+    if let Some(length) = args.length {
+        s.length_m = length;
+        s.terrain.x_range_m[1] = s.terrain.x_range_m[1].max(length + 1.0);
+    }
+    if let Some(mu) = args.fixed_cone {
+        s.fixed_cone_mu = Some(mu);
+    }
+    s.validate().map_err(|e| format!("invalid settings: {e}"))?;
+    Ok(s)
+}
+
+fn line(r: &FootholdRecord) -> String {
+    let reason = r.reason.map(|x| format!(" {x:?}")).unwrap_or_default();
+    format!(
+        "{:>7.2} s  {}  {:<8} at ({:5.2}, {:5.2})  n* ({:+.3}, {:+.3}, {:.3}) n ({:+.3}, {:+.3}, {:.3})  mu* {:.2} mu {:.3}  touches {:2} slides {:2}{}",
+        r.time_s,
+        r.leg.short_name(),
+        r.decision,
+        r.position_W.x,
+        r.position_W.y,
+        r.normal_true_W.x,
+        r.normal_true_W.y,
+        r.normal_true_W.z,
+        r.normal_est_W.x,
+        r.normal_est_W.y,
+        r.normal_est_W.z,
+        r.mu_true,
+        r.mu_est,
+        r.touches,
+        r.slides,
+        reason
+    )
+}
+
+fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
+    if args.print_config {
+        print!("{}", toml::to_string_pretty(&WalkSettings::default())?);
+        return Ok(false);
+    }
+    let s = settings(args)?;
+    let model = RobotModel::quadruped()?;
+    println!(
+        "Wedge walk: seed {}, {:.1} m, {} (inclination {:?} rad, mu {:?}, tiles {} m)",
+        s.terrain.seed,
+        s.length_m,
+        match s.fixed_cone_mu {
+            Some(mu) => format!("fixed cone mu = {mu}, no exploration"),
+            None => "haptic cones".to_string(),
+        },
+        s.terrain.inclination_rad,
+        s.terrain.mu,
+        s.terrain.tile_size_m
+    );
+    let wall = std::time::Instant::now();
+    let report = walk(&model, &s, &mut |r| println!("{}", line(r)))?;
+    let wall_s = wall.elapsed().as_secs_f64();
+    summary(&report, wall_s);
+    if let Some(path) = &args.json {
+        let footholds = report
+            .footholds
+            .iter()
+            .map(|r| JsonFoothold {
+                leg: r.leg.short_name(),
+                decision: &r.decision,
+                reason: r.reason.map(|x| format!("{x:?}")),
+                normal_err_sq: r.normal_err_sq,
+                mu_true: r.mu_true,
+                mu_est: r.mu_est,
+                touches: r.touches,
+                slides: r.slides,
+                x: r.position_W.x,
+                y: r.position_W.y,
+            })
+            .collect();
+        let json = JsonReport {
+            seed: report.seed,
+            fell: report.fell,
+            reached_goal: report.reached_goal,
+            stop_reason: &report.stop_reason,
+            fixed_cone: s.fixed_cone_mu,
+            distance_m: report.distance_m,
+            sim_time_s: report.sim_time_s,
+            wall_time_s: wall_s,
+            max_stance_slip_m: report.max_stance_slip_m,
+            footholds,
+        };
+        std::fs::write(path, serde_json::to_string_pretty(&json)?)?;
+        println!("wrote {}", path.display());
+    }
+    if let Some(path) = &args.svg {
+        top_view(path, &s, &report)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(report.fell)
+}
+
+fn summary(r: &WalkReport, wall_s: f64) {
+    let count = |d: &str| r.footholds.iter().filter(|f| f.decision == d).count();
+    println!(
+        "\nsummary: {} — distance {:.2} m, simulated {:.1} s, wall {:.1} s, footholds {} (accepted {}, low margin {}, reused {}, rejected {}, fixed {}), max stance-foot slip {:.3} mm, falls {}",
+        r.stop_reason,
+        r.distance_m,
+        r.sim_time_s,
+        wall_s,
+        r.footholds.len(),
+        count("accepted"),
+        count("accepted_low_margin"),
+        count("reused"),
+        count("rejected"),
+        count("fixed"),
+        r.max_stance_slip_m * 1e3,
+        u8::from(r.fell)
+    );
+}
+
+/// Top view: tiles shaded by mu (darker = more grip), footholds marked by decision.
+fn top_view(
+    path: &PathBuf,
+    s: &WalkSettings,
+    r: &WalkReport,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let terrain = Terrain::new(&TerrainSettings::RandomWedges(s.terrain.clone()))?;
+    let [x0, x1] = s.terrain.x_range_m;
+    let [y0, y1] = s.terrain.y_range_m;
+    let scale = 160.0;
+    let w = ((x1 - x0) * scale) as u32 + 120;
+    let h = ((y1 - y0) * scale) as u32 + 80;
+    let root = SVGBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("seed {} — tiles shaded by mu (0.3 light … 0.9 dark); footholds: green accepted, orange low margin, blue reused, red rejected, grey fixed", s.terrain.seed),
+            ("sans-serif", 14),
+        )
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x, m")
+        .y_desc("y, m")
+        .draw()?;
+    for tile in terrain.tiles() {
+        let t = ((tile.mu - 0.2) / 0.8).clamp(0.0, 1.0);
+        let g = (235.0 - 170.0 * t) as u8;
+        let hx = 0.5 * tile.size_xy_m[0];
+        let hy = 0.5 * tile.size_xy_m[1];
+        let c = tile.center_xy_m;
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(c[0] - hx, c[1] - hy), (c[0] + hx, c[1] + hy)],
+            RGBColor(g, g, g.saturating_add(20)).filled(),
+        )))?;
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(c[0] - hx, c[1] - hy), (c[0] + hx, c[1] + hy)],
+            RGBColor(180, 180, 180).stroke_width(1),
+        )))?;
+    }
+    for f in &r.footholds {
+        let color = match f.decision.as_str() {
+            "accepted" => RGBColor(0, 160, 0),
+            "accepted_low_margin" => RGBColor(240, 150, 0),
+            "reused" => RGBColor(0, 80, 220),
+            "rejected" | "given_up" => RGBColor(220, 0, 0),
+            _ => RGBColor(90, 90, 90),
+        };
+        chart.draw_series(std::iter::once(Circle::new(
+            (f.position_W.x, f.position_W.y),
+            4,
+            color.filled(),
+        )))?;
+    }
+    root.present()?;
+    Ok(())
+}

@@ -140,6 +140,8 @@ fn swing_impedance_and_force_only_modes() {
 fn torque_limits_are_enforced_and_reported() {
     let settings = ControllerSettings {
         torque_limit_fraction: 0.2,
+        // This test is about torque limits: let the impedance force through.
+        max_swing_impedance_force_n: 1e5,
         ..Default::default()
     };
     let mut c = Controller::new(RobotModel::quadruped().unwrap(), settings).unwrap();
@@ -158,6 +160,28 @@ fn torque_limits_are_enforced_and_reported() {
         );
     }
     assert!(out.saturated[..3].iter().any(|&s| s));
+}
+
+#[test]
+fn swing_impedance_force_is_capped_but_not_the_feed_forward() {
+    let mut c = controller();
+    let cap = c.settings().max_swing_impedance_force_n;
+    let mut input = standing_input(FrictionCone::exact(Vector3::z(), 0.8).unwrap());
+    let f_ff = Vector3::new(0.0, 0.0, -25.0);
+    input.legs[0] = LegCommand::Swing(SwingCommand {
+        stiffness: Matrix3::identity() * 1e5,
+        f_ff_W: f_ff,
+        pushes_on_ground: true,
+        ..SwingCommand::impedance(Vector3::new(1.0, 1.0, 1.0), Vector3::zeros(), 0.0, 0.0)
+    });
+    let out = c.step(&input).unwrap().clone();
+    // The reaction entered as an external force is -F with F = capped impedance + ff.
+    let F = -out.external[0].unwrap().f_W;
+    assert!(
+        ((F - f_ff).norm() - cap).abs() < 1e-9,
+        "impedance part {}",
+        (F - f_ff).norm()
+    );
 }
 
 #[test]

@@ -125,8 +125,11 @@ fn shifted_footholds_are_distinct_and_bounded() {
     while let Some(s) = planner.shifted(&step, k) {
         assert_eq!(s.leg, step.leg);
         assert_eq!(s.shift, k);
+        // Six directions at one shift distance, then the same six at twice it.
+        let ring = if k <= 6 { 1.0 } else { 2.0 };
         assert!(
-            ((s.foothold_W - step.foothold_W).norm() - planner.settings().shift_m).abs() < 1e-12
+            ((s.foothold_W - step.foothold_W).norm() - ring * planner.settings().shift_m).abs()
+                < 1e-12
         );
         assert!(seen.iter().all(|p| (p - s.foothold_W).norm() > 1e-3));
         seen.push(s.foothold_W);
@@ -263,15 +266,16 @@ fn plugin_rejects_edges_steep_slopes_uncertain_and_missing_ground() {
             .cone()
             .is_some()
     );
-    // The shrunk cone matters: mu 0.62 passes with delta 0 but not with delta 0.08.
+    // The shrunk cone matters: mu 0.52 passes with delta 0 but not with delta 0.08
+    // (needed: tan(0.3 + atan 0.1 + 0.03) = 0.458; tan(atan 0.52 - 0.08) = 0.42).
     assert!(
-        p.judge(&step, &estimate(slope_normal(0.3, 0.0), 0.62, 0.0))
+        p.judge(&step, &estimate(slope_normal(0.3, 0.0), 0.52, 0.0))
             .unwrap()
             .cone()
             .is_some()
     );
     assert!(
-        p.judge(&step, &estimate(slope_normal(0.3, 0.0), 0.62, 0.08))
+        p.judge(&step, &estimate(slope_normal(0.3, 0.0), 0.52, 0.08))
             .unwrap()
             .cone()
             .is_none()

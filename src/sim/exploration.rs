@@ -175,25 +175,10 @@ impl ProbeDriver {
         Ok(())
     }
 
-    /// Foot position (m), velocity (m/s) and estimated ground reaction force on the foot
-    /// (N, from the joint-torque residual), world frame, from the sensors alone.
+    /// Foot position (m), velocity (m/s) and estimated ground reaction force (N) of the
+    /// probing leg, from the sensors alone (see [`proprioceptive_foot_state`]).
     fn foot_state(&mut self, s: &Sensors) -> Result<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
-        self.model.update(&mut self.data, &s.p_WB, &s.R_WB, &s.q)?;
-        let li = self.leg.index();
-        let p = *self.data.foot_position(self.leg);
-        let J: Matrix3<f64> = *self.data.foot_jacobian(self.leg);
-        let qd = s.qd.fixed_rows::<3>(3 * li).into_owned();
-        let v = s.v_WB + s.w_WB.cross(&(p - s.p_WB)) + J * qd;
-        let residual = s.tau_commanded.fixed_rows::<3>(3 * li).into_owned()
-            - self.data.gravity_torques(self.leg);
-        // tau - g = Jᵀ F (F: force the foot applies); the ground's reaction is -F.
-        let f = J
-            .transpose()
-            .lu()
-            .solve(&residual)
-            .map(|applied| -applied)
-            .unwrap_or_else(Vector3::zeros);
-        Ok((p, v, f))
+        proprioceptive_foot_state(&self.model, &mut self.data, self.leg, s)
     }
 
     /// One tick: measures, steps the explorer, caps the normal force before a slide, and
@@ -304,6 +289,37 @@ impl ProbeDriver {
         }
         Ok(best)
     }
+}
+
+/// A foot's position (m), velocity (m/s) and estimated ground reaction force on it (N),
+/// world frame, from what a robot without foot sensors has: the model's kinematics on
+/// the sensed trunk pose and joint angles, the joint rates, and the joint-torque residual
+/// `f = -J⁻ᵀ (tau_commanded - tau_gravity)` (zero where the leg Jacobian is singular).
+/// Updates `data` to the sensed configuration.
+///
+/// # Errors
+/// Kinematics errors for non-finite sensor values.
+pub fn proprioceptive_foot_state(
+    model: &RobotModel,
+    data: &mut RobotData,
+    leg: Leg,
+    s: &Sensors,
+) -> Result<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+    model.update(data, &s.p_WB, &s.R_WB, &s.q)?;
+    let li = leg.index();
+    let p = *data.foot_position(leg);
+    let J: Matrix3<f64> = *data.foot_jacobian(leg);
+    let qd = s.qd.fixed_rows::<3>(3 * li).into_owned();
+    let v = s.v_WB + s.w_WB.cross(&(p - s.p_WB)) + J * qd;
+    let residual = s.tau_commanded.fixed_rows::<3>(3 * li).into_owned() - data.gravity_torques(leg);
+    // tau - g = Jᵀ F (F: force the foot applies); the ground's reaction is -F.
+    let f = J
+        .transpose()
+        .lu()
+        .solve(&residual)
+        .map(|applied| -applied)
+        .unwrap_or_else(Vector3::zeros);
+    Ok((p, v, f))
 }
 
 /// The surface under the probed foothold in a trial.

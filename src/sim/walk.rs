@@ -14,7 +14,9 @@ use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
-use super::exploration::{ProbeDriver, ProbeSettings, sim_explorer_settings};
+use super::exploration::{
+    ProbeDriver, ProbeSettings, proprioceptive_foot_state, sim_explorer_settings,
+};
 use super::sensors::{SensorNoiseSettings, Sensors};
 use super::stand::StandingSettings;
 use super::terrain::{RandomWedgeSettings, TerrainSettings};
@@ -423,12 +425,11 @@ impl Walker<'_> {
     /// Descends `leg` from where it is until contact (detected from proprioception).
     fn land(&mut self, leg: Leg) -> Result<Option<bool>> {
         let mut detector = ContactDetector::new(ContactDetectorSettings::default())?;
-        let s = self.sense()?;
+        self.sense()?;
         let start = *self.data.foot_position(leg);
         let g = self.settings.gait.clone();
         let t0 = self.world.time();
         let li = leg.index();
-        let _ = s;
         loop {
             let depth = g.landing_speed_mps * (self.world.time() - t0);
             if depth > g.max_landing_depth_m {
@@ -444,19 +445,8 @@ impl Walker<'_> {
             if !self.tick()? {
                 return Ok(None);
             }
-            let s = self.sense()?;
-            let p = *self.data.foot_position(leg);
-            let J = *self.data.foot_jacobian(leg);
-            let qd = s.qd.fixed_rows::<3>(3 * li).into_owned();
-            let v = s.v_WB + s.w_WB.cross(&(p - s.p_WB)) + J * qd;
-            let residual = s.tau_commanded.fixed_rows::<3>(3 * li).into_owned()
-                - self.data.gravity_torques(leg);
-            let f = J
-                .transpose()
-                .lu()
-                .solve(&residual)
-                .map(|a| -a)
-                .unwrap_or_else(Vector3::zeros);
+            let s = self.world.sense();
+            let (p, v, f) = proprioceptive_foot_state(&self.model, &mut self.data, leg, &s)?;
             if detector.update(&p, &v, &f, &Vector3::z())?.is_some() {
                 return Ok(Some(true));
             }

@@ -117,6 +117,10 @@ pub enum RejectReason {
         required_mu: f64,
         /// Coefficient available (shrunk or not, per the settings).
         available_mu: f64,
+        /// The foothold's cone, for a caller that must fall back on it.
+        cone: FrictionCone,
+        /// The centre of its touches, world, m.
+        centre_W: Vector3<f64>,
     },
     /// The estimate is not certain enough.
     TooUncertain {
@@ -354,10 +358,14 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
             f64::INFINITY
         };
         if required_mu > available_mu {
+            let centre_W =
+                e.contacts().iter().fold(Vector3::zeros(), |a, c| a + c) / e.touches.max(1) as f64;
             return Ok(Decision::Rejected(RejectReason::TooSteep {
                 inclination_rad: inclination,
                 required_mu,
                 available_mu,
+                cone,
+                centre_W,
             }));
         }
         if !cone.mu().is_finite() {

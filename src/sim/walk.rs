@@ -294,8 +294,8 @@ pub struct WalkReport {
 enum Attempt {
     Stance(FrictionCone),
     /// Rejected; with the explored surface when it was only too steep for the margins
-    /// (centre of the touches, the cone, and the slack `atan(mu_available) - inclination`).
-    Rejected(Option<(Vector3<f64>, FrictionCone, f64)>),
+    /// (centre of the touches and the cone).
+    Rejected(Option<(Vector3<f64>, FrictionCone)>),
     Stopped(String),
 }
 
@@ -546,7 +546,7 @@ impl Walker<'_> {
                 if let Some(r) = self.report.footholds.last() {
                     on_foothold(r);
                 }
-                return Ok(Attempt::Rejected(None));
+                return Ok(Attempt::Rejected(fallback_of(&reason)));
             }
         }
         if !self.swing(leg, hover)? {
@@ -612,25 +612,44 @@ impl Walker<'_> {
                 if let Some(r) = self.report.footholds.last() {
                     on_foothold(r);
                 }
-                let fallback = match reason {
-                    RejectReason::TooSteep {
-                        inclination_rad,
-                        available_mu,
-                        ..
-                    } => estimate.cone().ok().map(|cone| {
-                        let centre = estimate
-                            .contacts()
-                            .iter()
-                            .fold(Vector3::zeros(), |a, c| a + c)
-                            / estimate.touches.max(1) as f64;
-                        (centre, cone, available_mu.atan() - inclination_rad)
-                    }),
-                    _ => None,
-                };
+                let fallback = fallback_of(&reason);
                 Ok(Attempt::Rejected(fallback))
             }
         }
     }
+}
+
+/// The foothold to fall back on after a rejection that was only for the margins: its
+/// touches' centre and its cone.
+fn fallback_of(reason: &RejectReason) -> Option<(Vector3<f64>, FrictionCone)> {
+    match *reason {
+        RejectReason::TooSteep { cone, centre_W, .. } => Some((centre_W, cone)),
+        _ => None,
+    }
+}
+
+/// Of the too-steep candidates of one step, the least inclined, with its cone at the
+/// lowest coefficient any of them measured, when that cone's shrunk coefficient still
+/// holds a vertical force.
+fn best_fallback(
+    candidates: &[(Vector3<f64>, FrictionCone)],
+) -> Option<(Vector3<f64>, FrictionCone)> {
+    let mu_floor = candidates
+        .iter()
+        .map(|c| c.1.mu())
+        .fold(f64::INFINITY, f64::min);
+    let (centre, cone) = *candidates
+        .iter()
+        .max_by(|a, b| a.1.normal().z.total_cmp(&b.1.normal().z))?;
+    let cone = FrictionCone::new(
+        cone.normal().into_inner(),
+        mu_floor,
+        cone.angle_error_bound(),
+    )
+    .ok()?;
+    let inclination = cone.normal().z.clamp(-1.0, 1.0).acos();
+    let shrunk = cone.shrunk_mu().ok()?;
+    (shrunk.atan() - inclination > 0.0).then_some((centre, cone))
 }
 
 /// Walks `settings.length_m` along world x over the seeded wedge field, calling
@@ -719,7 +738,7 @@ pub fn walk(
         }
         let mut current = step;
         let mut attempt = 0;
-        let mut fallback: Option<(Vector3<f64>, FrictionCone, f64)> = None;
+        let mut candidates: Vec<(Vector3<f64>, FrictionCone)> = Vec::new();
         loop {
             match walker.attempt(&mut plugin, &current, on_foothold)? {
                 Attempt::Stance(cone) => {
@@ -728,18 +747,16 @@ pub fn walk(
                 }
                 Attempt::Stopped(why) => break 'walk why,
                 Attempt::Rejected(candidate) => {
-                    if let Some(c) = candidate
-                        && fallback.is_none_or(|f| c.2 > f.2)
-                    {
-                        fallback = Some(c);
-                    }
+                    candidates.extend(candidate);
                     attempt += 1;
                     match plugin.alternative(&step, attempt) {
                         Some(next) => current = next,
                         // Out of shifts: the explored foothold that was too steep only for
-                        // the margins, if its shrunk cone still holds a vertical force.
-                        None if fallback.is_some_and(|f| f.2 > 0.0) => {
-                            let Some((centre, cone, _)) = fallback else {
+                        // the margins, if its cone still holds a vertical force with the
+                        // lowest coefficient any of the candidates measured (picking the
+                        // largest of noisy estimates would pick an overestimate).
+                        None if best_fallback(&candidates).is_some() => {
+                            let Some((centre, cone)) = best_fallback(&candidates) else {
                                 break 'walk "no fallback".to_string();
                             };
                             let above =

@@ -161,7 +161,8 @@ pub fn walk_explorer_settings() -> ExplorerSettings {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WalkSettings {
-    /// Distance to walk along world x, m. Default 3.
+    /// Distance to walk along world x, m: the walk ends when the trunk has covered it (or
+    /// the planner's feet centre reaches the goal). Default 3.
     pub length_m: f64,
     /// Give up after this much simulated time, s. Default 900.
     pub max_time_s: f64,
@@ -243,9 +244,11 @@ impl WalkSettings {
 pub struct FootholdRecord {
     /// The leg.
     pub leg: Leg,
-    /// `accepted`, `reused`, `rejected`, `accepted_low_margin` (out of shifts: the best
-    /// foothold that was too steep only for the margins, its shrunk cone still holding a
-    /// vertical force), `fixed` (fixed-cone mode) or `given_up`.
+    /// `accepted`, `reused`, `rejected`, `accepted_low_margin` (out of shifts: the least
+    /// inclined foothold that was too steep only for the lateral allowance, at the lowest
+    /// mu measured, its shrunk cone holding a vertical force with the plugin's friction
+    /// margin and half its lateral allowance to spare), `fixed` (fixed-cone mode) or
+    /// `given_up`.
     pub decision: String,
     /// Why it was rejected, if it was.
     pub reason: Option<RejectReason>,
@@ -629,10 +632,11 @@ fn fallback_of(reason: &RejectReason) -> Option<(Vector3<f64>, FrictionCone)> {
 }
 
 /// Of the too-steep candidates of one step, the least inclined, with its cone at the
-/// lowest coefficient any of them measured, when that cone's shrunk coefficient still
-/// holds a vertical force.
+/// lowest coefficient any of them measured, when that cone's shrunk coefficient holds a
+/// vertical force with at least `min_slack_rad` to spare.
 fn best_fallback(
     candidates: &[(Vector3<f64>, FrictionCone)],
+    min_slack_rad: f64,
 ) -> Option<(Vector3<f64>, FrictionCone)> {
     let mu_floor = candidates
         .iter()
@@ -649,7 +653,7 @@ fn best_fallback(
     .ok()?;
     let inclination = cone.normal().z.clamp(-1.0, 1.0).acos();
     let shrunk = cone.shrunk_mu().ok()?;
-    (shrunk.atan() - inclination > 0.0).then_some((centre, cone))
+    (shrunk.atan() - inclination >= min_slack_rad).then_some((centre, cone))
 }
 
 /// Walks `settings.length_m` along world x over the seeded wedge field, calling
@@ -716,6 +720,10 @@ pub fn walk(
     let x0 = walker.world.sense().p_WB.x;
     let stop_reason = 'walk: loop {
         let s = walker.sense()?;
+        if s.p_WB.x - x0 >= settings.length_m {
+            walker.report.reached_goal = true;
+            break 'walk "reached the goal".to_string();
+        }
         let yaw = {
             let f = s.R_WB * Vector3::x();
             f.y.atan2(f.x)
@@ -739,6 +747,9 @@ pub fn walk(
         let mut current = step;
         let mut attempt = 0;
         let mut candidates: Vec<(Vector3<f64>, FrictionCone)> = Vec::new();
+        // The fallback keeps the plugin's margin and half its lateral allowance.
+        let fallback_slack = settings.plugin.friction_margin_rad
+            + 0.5 * settings.plugin.lateral_force_fraction.atan();
         loop {
             match walker.attempt(&mut plugin, &current, on_foothold)? {
                 Attempt::Stance(cone) => {
@@ -755,8 +766,9 @@ pub fn walk(
                         // the margins, if its cone still holds a vertical force with the
                         // lowest coefficient any of the candidates measured (picking the
                         // largest of noisy estimates would pick an overestimate).
-                        None if best_fallback(&candidates).is_some() => {
-                            let Some((centre, cone)) = best_fallback(&candidates) else {
+                        None if best_fallback(&candidates, fallback_slack).is_some() => {
+                            let Some((centre, cone)) = best_fallback(&candidates, fallback_slack)
+                            else {
                                 break 'walk "no fallback".to_string();
                             };
                             let above =

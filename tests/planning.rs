@@ -125,8 +125,8 @@ fn shifted_footholds_are_distinct_and_bounded() {
     while let Some(s) = planner.shifted(&step, k) {
         assert_eq!(s.leg, step.leg);
         assert_eq!(s.shift, k);
-        // Six directions at one shift distance, then the same six at twice and three times it.
-        let ring = ((k - 1) / 6 + 1) as f64;
+        // Six directions at one shift distance, then the same six at twice it.
+        let ring = if k <= 6 { 1.0 } else { 2.0 };
         assert!(
             ((s.foothold_W - step.foothold_W).norm() - ring * planner.settings().shift_m).abs()
                 < 1e-12
@@ -135,7 +135,7 @@ fn shifted_footholds_are_distinct_and_bounded() {
         seen.push(s.foothold_W);
         k += 1;
     }
-    assert_eq!(k, 19);
+    assert_eq!(k, 13);
     assert!(planner.shifted(&step, 0).is_none());
     let plugin = HapticPlugin::new(
         planner,

@@ -305,11 +305,10 @@ impl FootstepPlanner for CrawlPlanner {
             [-D, D],
             [-D, -D],
         ];
-        // Attempts 1-6 at one shift distance, 7-12 at twice it, 13-18 at three times it
-        // (off a slippery tile onto the next one).
+        // Attempts 1-6 at one shift distance, 7-12 at twice it.
         let k = attempt.checked_sub(1)? as usize;
         let ring = 1.0 + (k / DIRS.len()) as f64;
-        let d = if k < 3 * DIRS.len() {
+        let d = if k < 2 * DIRS.len() {
             DIRS[k % DIRS.len()]
         } else {
             return None;

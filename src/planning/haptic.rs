@@ -13,7 +13,7 @@ use crate::wbc::Leg;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HapticPluginSettings {
-    /// Shifted footholds tried after a rejection before the step is given up. Default 14.
+    /// Shifted footholds tried after a rejection before the step is given up. Default 8.
     pub max_retries: u32,
     /// A planned foothold this close (horizontally) to an explored one reuses its
     /// estimate, m. Default 0.03.
@@ -38,7 +38,7 @@ pub struct HapticPluginSettings {
 impl Default for HapticPluginSettings {
     fn default() -> Self {
         Self {
-            max_retries: 14,
+            max_retries: 8,
             reuse_radius_m: 0.03,
             max_angle_error_rad: 0.1,
             min_mu_confidence: 0.8,

@@ -7,6 +7,7 @@ pub mod estimation;
 pub mod planning;
 #[cfg(feature = "sim")]
 pub mod sim;
+mod validate;
 pub mod wbc;
 
 pub use estimation::{

@@ -87,25 +87,14 @@ pub enum EstimationError {
 /// Shorthand for results of this module.
 pub type Result<T> = std::result::Result<T, EstimationError>;
 
-/// Checks that `value` is finite.
+crate::validate::from_invalid!(EstimationError);
+
+/// Checks that `value` is finite (see [`crate::validate`]).
 pub(crate) fn finite(what: &'static str, value: f64) -> Result<f64> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(EstimationError::NonFinite { what })
-    }
+    crate::validate::finite(what, value)
 }
 
-/// Checks that every component of a vector is finite.
-pub(crate) fn finite_vec(what: &'static str, v: &nalgebra::Vector3<f64>) -> Result<()> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(EstimationError::NonFinite { what })
-    }
-}
-
-/// Checks that `value` is finite and inside `[lo, hi]`.
+/// Checks that `value` is finite and inside `[lo, hi]` (see [`crate::validate`]).
 pub(crate) fn in_range(
     what: &'static str,
     value: f64,
@@ -113,16 +102,12 @@ pub(crate) fn in_range(
     hi: f64,
     allowed: &'static str,
 ) -> Result<f64> {
-    finite(what, value)?;
-    if value >= lo && value <= hi {
-        Ok(value)
-    } else {
-        Err(EstimationError::OutOfRange {
-            what,
-            value,
-            allowed,
-        })
-    }
+    crate::validate::in_range(what, value, lo, hi, allowed)
+}
+
+/// Checks that every component of a vector is finite.
+pub(crate) fn finite_vec(what: &'static str, v: &nalgebra::Vector3<f64>) -> Result<()> {
+    crate::validate::finite_all(what, v.iter())
 }
 
 /// Checks that `value` is finite and strictly positive.

@@ -35,37 +35,25 @@ pub enum PlanningError {
 /// Shorthand for results of this module.
 pub type Result<T> = std::result::Result<T, PlanningError>;
 
-pub(crate) fn finite(what: &'static str, x: f64) -> Result<f64> {
-    if x.is_finite() {
-        Ok(x)
-    } else {
-        Err(PlanningError::NonFinite { what })
-    }
+crate::validate::from_invalid!(PlanningError);
+
+/// Checks that `value` is finite (see [`crate::validate`]).
+pub(crate) fn finite(what: &'static str, value: f64) -> Result<f64> {
+    crate::validate::finite(what, value)
 }
 
-pub(crate) fn finite_vec(what: &'static str, v: &nalgebra::Vector3<f64>) -> Result<()> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(PlanningError::NonFinite { what })
-    }
-}
-
+/// Checks that `value` is finite and inside `[lo, hi]` (see [`crate::validate`]).
 pub(crate) fn in_range(
     what: &'static str,
-    x: f64,
+    value: f64,
     lo: f64,
     hi: f64,
     allowed: &'static str,
 ) -> Result<f64> {
-    finite(what, x)?;
-    if x >= lo && x <= hi {
-        Ok(x)
-    } else {
-        Err(PlanningError::OutOfRange {
-            what,
-            value: x,
-            allowed,
-        })
-    }
+    crate::validate::in_range(what, value, lo, hi, allowed)
+}
+
+/// Checks that every component of a vector is finite.
+pub(crate) fn finite_vec(what: &'static str, v: &nalgebra::Vector3<f64>) -> Result<()> {
+    crate::validate::finite_all(what, v.iter())
 }

@@ -72,14 +72,7 @@ pub enum SimError {
     Planning(#[from] PlanningError),
 }
 
-/// Rejects NaN and infinite values.
-pub(crate) fn finite(what: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(SimError::NonFinite { what })
-    }
-}
+crate::validate::from_invalid!(SimError);
 
 /// Rejects NaN, infinite and out-of-range values (`lo <= value <= hi`).
 pub(crate) fn in_range(
@@ -89,25 +82,13 @@ pub(crate) fn in_range(
     hi: f64,
     allowed: &'static str,
 ) -> Result<()> {
-    finite(what, value)?;
-    if value >= lo && value <= hi {
-        Ok(())
-    } else {
-        Err(SimError::OutOfRange {
-            what,
-            value,
-            allowed,
-        })
-    }
+    crate::validate::in_range::<SimError>(what, value, lo, hi, allowed).map(drop)
 }
 
-/// Rejects any NaN or infinite value of an iterator.
+/// Checks that every value is finite (see [`crate::validate`]).
 pub(crate) fn finite_all<'a>(
     what: &'static str,
     values: impl IntoIterator<Item = &'a f64>,
 ) -> Result<()> {
-    for v in values {
-        finite(what, *v)?;
-    }
-    Ok(())
+    crate::validate::finite_all(what, values)
 }

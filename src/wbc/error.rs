@@ -184,28 +184,9 @@ pub enum WbcError {
 /// Shorthand for results of this module.
 pub type Result<T> = std::result::Result<T, WbcError>;
 
-/// Checks that `value` is finite.
-pub(crate) fn finite(what: &'static str, value: f64) -> Result<f64> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(WbcError::NonFinite { what })
-    }
-}
+crate::validate::from_invalid!(WbcError);
 
-/// Checks that every entry of a matrix or vector is finite.
-pub(crate) fn finite_all<'a>(
-    what: &'static str,
-    values: impl IntoIterator<Item = &'a f64>,
-) -> Result<()> {
-    if values.into_iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(WbcError::NonFinite { what })
-    }
-}
-
-/// Checks that `value` is finite and in `[lo, hi]`.
+/// Checks that `value` is finite and inside `[lo, hi]` (see [`crate::validate`]).
 pub(crate) fn in_range(
     what: &'static str,
     value: f64,
@@ -213,14 +194,13 @@ pub(crate) fn in_range(
     hi: f64,
     allowed: &'static str,
 ) -> Result<f64> {
-    finite(what, value)?;
-    if value >= lo && value <= hi {
-        Ok(value)
-    } else {
-        Err(WbcError::OutOfRange {
-            what,
-            value,
-            allowed,
-        })
-    }
+    crate::validate::in_range(what, value, lo, hi, allowed)
+}
+
+/// Checks that every value is finite (see [`crate::validate`]).
+pub(crate) fn finite_all<'a>(
+    what: &'static str,
+    values: impl IntoIterator<Item = &'a f64>,
+) -> Result<()> {
+    crate::validate::finite_all(what, values)
 }

@@ -365,3 +365,70 @@ fn settings_round_trip_through_serde_and_reject_bad_values() {
     assert!(Explorer::new(bad).is_err());
     assert!(serde_json::from_str::<ExplorerSettings>(r#"{"no_such_key": 1}"#).is_err());
 }
+
+/// The lowest height (along the normal) of the foot command above the ground during
+/// the moves between touches of one exploration.
+fn lowest_transfer_command(settings: ExplorerSettings, ground: &Ground) -> f64 {
+    let mut ex = Explorer::new(settings).unwrap();
+    let p_star = Vector3::zeros();
+    let mut foot = Foot {
+        p: p_star + Vector3::new(0.0, 0.0, 0.08),
+        v: Vector3::zeros(),
+        f: Vector3::zeros(),
+    };
+    ex.start(p_star, foot.p, Vector3::z(), 0.0).unwrap();
+    let (mut t, mut lowest) = (0.0, f64::INFINITY);
+    while !ex.is_done() {
+        t += DT;
+        assert!(t < 60.0);
+        let m = FootMeasurement {
+            time_s: t,
+            position_W: foot.p,
+            velocity_W: foot.v,
+            force_W: foot.f,
+        };
+        let cmd = ex.step(&m).unwrap();
+        if ex.phase() == "retracting" {
+            lowest = lowest.min(ground.height(&cmd.position_W));
+        }
+        foot.apply(ground, &cmd);
+    }
+    lowest
+}
+
+#[test]
+fn moves_between_touches_clear_an_unseen_slope() {
+    // A 0.5 rad slope, p* given at the height of the ground under it: before three touches
+    // give a plane the explorer cannot know which way it rises, and moves as if it rose
+    // toward each next touch at up to `slope_clearance_rad`.
+    for k in 0..8 {
+        let azimuth = std::f64::consts::TAU * k as f64 / 8.0;
+        let n = slope_normal(0.5, azimuth);
+        let ground = Ground {
+            normal_left: n,
+            normal_right: n,
+            mu: 0.8,
+        };
+        let s = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
+        let lowest = lowest_transfer_command(s, &ground);
+        assert!(
+            lowest > -1e-9,
+            "azimuth {azimuth:.2}: command {lowest} m into the slope"
+        );
+    }
+    // Without the clearance the moves cut into the slope where it rises toward them.
+    let mut worst = f64::INFINITY;
+    for k in 0..8 {
+        let azimuth = std::f64::consts::TAU * k as f64 / 8.0;
+        let n = slope_normal(0.5, azimuth);
+        let ground = Ground {
+            normal_left: n,
+            normal_right: n,
+            mu: 0.8,
+        };
+        let mut s = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
+        s.motion.slope_clearance_rad = 0.0;
+        worst = worst.min(lowest_transfer_command(s, &ground));
+    }
+    assert!(worst < -5e-3, "{worst}");
+}

@@ -3,7 +3,8 @@
 //! explores, from proprioception only, with the default sensor noise on. Asserts the
 //! issue's bars on these trials: mean `||n - n*||²` <= 1e-4 with the `Calibrated`
 //! criterion, `|mu - mu*|` mean <= 0.03 and conservative for `Bisection`, fewer slides
-//! than `Paper`, at most 3 s per foothold, no stance foot slipping more than 1 mm; and
+//! than `Paper`, at most 3 s per foothold, no stance foot slipping more than 1 mm (also
+//! in one noise-off trial on a steep tile); and
 //! that the parallel runner's results do not depend on the thread count.
 #![cfg(feature = "sim")]
 
@@ -55,10 +56,18 @@ fn exploration_meets_the_bars_on_a_reduced_evaluation() {
         spec(0.0, 0.0, 0.8, bisection, 23),
     ];
     let paper_spec = [spec(0.0, 0.0, 0.6, FrictionStrategy::paper(), 22)];
+    // Noise off, a 0.5 rad tile rising toward the body: before the explorer cleared
+    // unseen slopes between its first touches, the foot scraped up this one and the
+    // diagonal stance foot, unloaded, slid 1.03 mm.
+    let noise_off = [TrialSpec {
+        noise: false,
+        ..spec(0.5, 2.127, 0.8, bisection, 1)
+    }];
     let all: Vec<TrialSpec> = normal_specs
         .iter()
         .chain(&friction_specs)
         .chain(&paper_spec)
+        .chain(&noise_off)
         .copied()
         .collect();
     let results = run(&all);
@@ -75,6 +84,11 @@ fn exploration_meets_the_bars_on_a_reduced_evaluation() {
             r.stance_slip_max_m * 1e3
         );
         assert!(!r.fell && !r.timed_out && r.estimate.failure.is_none());
+        assert!(
+            r.normal_err_sq <= 1e-3,
+            "normal error {:e}",
+            r.normal_err_sq
+        );
         assert!(
             r.stance_slip_max_m <= 1e-3,
             "stance slip {} m",

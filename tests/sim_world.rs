@@ -112,3 +112,85 @@ fn stands_in_the_start_area_of_a_random_wedge_field_at_400_hz() {
     let far = world.terrain().surface_at(2.6, 1.1).unwrap();
     assert!(far.normal_W.z < 1.0 && (0.3..=0.9).contains(&far.mu));
 }
+
+/// The record's slip is the sliding of the foot's material point at the contact: rolling
+/// of the sphere foot (the trunk swaying over planted feet) is not slip, dragging a foot
+/// over a slippery tile is, by the length it was dragged.
+#[test]
+fn slip_is_sliding_of_the_contact_not_rolling() {
+    use haptic_foothold::sim::TileSpec;
+    use haptic_foothold::wbc::{Leg, SwingCommand};
+    let model = RobotModel::quadruped().unwrap();
+    // The right front foot stands on a slippery quarter, the others on grippy ground.
+    let settings = SimSettings {
+        terrain: TerrainSettings::FixedTiles(vec![
+            TileSpec::flat([0.0, 2.0], [8.0, 4.0], 0.8),
+            TileSpec::flat([-2.0, -2.0], [4.0, 4.0], 0.8),
+            TileSpec::flat([2.0, -2.0], [4.0, 4.0], 0.15),
+        ]),
+        ..Default::default()
+    };
+    let mut world = SimWorld::new(&model, settings).unwrap();
+    let start = world.stand(&StandingSettings::default()).unwrap();
+    let mut controller = Controller::new(model, ControllerSettings::default()).unwrap();
+    let cone = FrictionCone::exact(Vector3::z(), 0.7).unwrap();
+    let slippery = FrictionCone::exact(Vector3::z(), 0.1).unwrap();
+    let mut legs = [LegCommand::Stance(cone); 4];
+    legs[Leg::RightFront.index()] = LegCommand::Stance(slippery);
+    let mut trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
+    let mut tick = |world: &mut SimWorld, trunk: &TrunkTarget, legs: &[LegCommand; 4]| {
+        let s = world.sense();
+        let out = controller.step(&s.controller_input(*trunk, *legs)).unwrap();
+        world.apply(&out.tau).unwrap();
+        world.step_control_period().unwrap();
+    };
+    world.reset_record();
+    // Sway the trunk 4 cm forward and back over the planted feet (2 s): the shanks turn,
+    // the spheres roll.
+    let t0 = world.time();
+    while world.time() - t0 < 2.0 {
+        let s = (std::f64::consts::PI * (world.time() - t0)).sin();
+        trunk.p_WB = start.p_WB + Vector3::new(0.04 * s * s, 0.0, 0.0);
+        tick(&mut world, &trunk, &legs);
+    }
+    trunk.p_WB = start.p_WB;
+    let r = world.record();
+    assert!(!r.fell);
+    let rolled = r.max_foot_travel_m.iter().copied().fold(0.0, f64::max);
+    assert!(rolled > 1e-3, "the feet rolled {rolled} m");
+    assert!(
+        r.max_slip_of(&Leg::ALL) < 0.1e-3,
+        "rolling counted as slip: {:?} (foot centres moved {:?})",
+        r.max_slip_m,
+        r.max_foot_travel_m
+    );
+    // Drag the right front foot 40 mm along x over its slippery tile, pressed down.
+    let rf = Leg::RightFront;
+    legs[rf.index()] = LegCommand::Stance(cone);
+    let p0 = world.ground_truth().feet[rf.index()].p_WF;
+    let t1 = world.time();
+    while world.time() - t1 < 0.6 {
+        let a = ((world.time() - t1) / 0.4).min(1.0);
+        let target = p0 + Vector3::new(0.04 * a, 0.0, -0.01);
+        legs[rf.index()] = LegCommand::Swing(SwingCommand::impedance(
+            target,
+            Vector3::new(if a < 1.0 { 0.1 } else { 0.0 }, 0.0, 0.0),
+            1500.0,
+            60.0,
+        ));
+        tick(&mut world, &trunk, &legs);
+    }
+    let r = world.record();
+    let moved = (world.ground_truth().feet[rf.index()].p_WF - p0)
+        .xy()
+        .norm();
+    let slip = r.max_slip_m[rf.index()];
+    assert!(moved > 0.02, "the foot moved {moved} m");
+    assert!(
+        (slip - moved).abs() < 0.15 * moved,
+        "slip {slip} m for a foot dragged {moved} m"
+    );
+    // The stance feet held.
+    let stance = [Leg::LeftFront, Leg::LeftHind, Leg::RightHind];
+    assert!(r.max_slip_of(&stance) < 0.2e-3, "{:?}", r.max_slip_m);
+}

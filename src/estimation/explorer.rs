@@ -103,6 +103,14 @@ pub struct MotionSettings {
     pub retract_m: f64,
     /// The approach gives up this far below `p*` (along the approach), m. Default 0.1.
     pub max_depth_m: f64,
+    /// Until three touches give a plane, a move to the next touch clears a surface rising
+    /// this steeply toward it, rad: the hover target is raised by the horizontal distance
+    /// from the known contacts (from `p*` before the first) times its tangent, so the foot
+    /// does not scrape up an unseen slope. Default 0.55 (0 turns it off).
+    pub slope_clearance_rad: f64,
+    /// The approach descends through that extra clearance at this speed, then at
+    /// `approach_speed_mps`, m/s. Default 0.6.
+    pub fast_approach_speed_mps: f64,
 }
 
 impl Default for MotionSettings {
@@ -113,6 +121,8 @@ impl Default for MotionSettings {
             min_transfer_s: 0.04,
             retract_m: 0.01,
             max_depth_m: 0.1,
+            slope_clearance_rad: 0.55,
+            fast_approach_speed_mps: 0.6,
         }
     }
 }
@@ -128,6 +138,14 @@ impl MotionSettings {
         positive("min_transfer_s", self.min_transfer_s)?;
         positive("retract_m", self.retract_m)?;
         positive("max_depth_m", self.max_depth_m)?;
+        in_range(
+            "slope_clearance_rad",
+            self.slope_clearance_rad,
+            0.0,
+            1.4,
+            "[0, 1.4] rad",
+        )?;
+        positive("fast_approach_speed_mps", self.fast_approach_speed_mps)?;
         Ok(())
     }
 }
@@ -309,11 +327,14 @@ enum Phase {
     Retract {
         lift: Segment,
         transfer: Segment,
+        fast_m: f64,
     },
-    /// Descend along `-n` from `start_W` until contact.
+    /// Descend along `-n` from `start_W` until contact, the first `fast_m` at the fast
+    /// approach speed.
     Approach {
         start_W: Vector3<f64>,
         t0: f64,
+        fast_m: f64,
     },
     /// Press with the preload before a slide.
     Settle {
@@ -439,6 +460,11 @@ impl Explorer {
     /// current position `foot_W` at `time_s`, with an outward normal guess `normal_guess_W`
     /// (e.g. world up). Any previous exploration is discarded.
     ///
+    /// Positions are the foot point's (the sphere's centre for a sphere foot), so `p_star_W`
+    /// is where that point would be standing on the foothold, or anywhere above it: the
+    /// first move goes to `hover_height_m` above it (plus the slope clearance of
+    /// [`MotionSettings::slope_clearance_rad`]) and the approach descends from there.
+    ///
     /// # Errors
     /// [`EstimationError::NonFinite`] or [`EstimationError::OutOfRange`] for bad input
     /// (state unchanged).
@@ -498,7 +524,11 @@ impl Explorer {
         let n = self.normal_guess_W.into_inner();
         match self.phase {
             Phase::Idle | Phase::Done => Ok(hold(m.position_W)),
-            Phase::Retract { lift, transfer } => {
+            Phase::Retract {
+                lift,
+                transfer,
+                fast_m,
+            } => {
                 let (p, v, lift_done) = lift.sample(t);
                 if !lift_done {
                     return Ok(impedance(p, v));
@@ -508,12 +538,17 @@ impl Explorer {
                     self.phase = Phase::Approach {
                         start_W: transfer.to_W,
                         t0: t,
+                        fast_m,
                     };
                     self.detector.reset();
                 }
                 Ok(impedance(p, v))
             }
-            Phase::Approach { start_W, t0 } => {
+            Phase::Approach {
+                start_W,
+                t0,
+                fast_m,
+            } => {
                 // The detector only errs on non-finite input, checked above.
                 let contact = self
                     .detector
@@ -521,15 +556,26 @@ impl Explorer {
                 if let Some(c) = contact {
                     return Ok(self.on_contact(c, t));
                 }
-                let depth = self.settings.motion.approach_speed_mps * (t - t0);
-                let travel_limit = self.settings.pattern.hover_height_m.max(0.0)
-                    + self.settings.motion.max_depth_m;
+                let motion = self.settings.motion;
+                let t_fast = fast_m / motion.fast_approach_speed_mps;
+                let (depth, speed) = if t - t0 < t_fast {
+                    (
+                        motion.fast_approach_speed_mps * (t - t0),
+                        motion.fast_approach_speed_mps,
+                    )
+                } else {
+                    (
+                        fast_m + motion.approach_speed_mps * (t - t0 - t_fast),
+                        motion.approach_speed_mps,
+                    )
+                };
+                let travel_limit =
+                    self.settings.pattern.hover_height_m.max(0.0) + motion.max_depth_m + fast_m;
                 if depth > travel_limit {
                     self.finish(t, Some(ExplorationFailure::NoContact));
                     return Ok(hold(m.position_W));
                 }
-                let v = -n * self.settings.motion.approach_speed_mps;
-                Ok(impedance(start_W - n * depth, v))
+                Ok(impedance(start_W - n * depth, -n * speed))
             }
             Phase::Settle { anchor_W, t0 } => {
                 if t - t0 >= self.settings.slide.settle_s {
@@ -711,6 +757,9 @@ impl Explorer {
             duration: (motion.retract_m / motion.transfer_speed_mps).max(motion.min_transfer_s),
         };
         let mut target = self.settings.pattern.target(&self.p_star_W, angle);
+        // Horizontal distance from what is known of the ground (p* before the first
+        // touch, then the contacts' centroid) while no plane is known; 0 once one is.
+        let mut unknown_run = (target.xy() - self.p_star_W.xy()).norm();
         if k > 0 {
             // Hover above the surface the touches so far predict, not above p*: shorter
             // approaches. The plane through the contacts once there are three (it needs no
@@ -718,17 +767,23 @@ impl Explorer {
             let contacts = &self.report.contacts_W[..k];
             let (centroid, normal) = match fit_plane(contacts, &Vector3::z(), &self.settings.plane)
             {
-                Ok(fit) => (fit.centroid_W, fit.normal_W.into_inner()),
-                Err(_) => (
-                    contacts.iter().fold(Vector3::zeros(), |a, c| a + c) / k as f64,
-                    n,
-                ),
+                Ok(fit) => {
+                    unknown_run = 0.0;
+                    (fit.centroid_W, fit.normal_W.into_inner())
+                }
+                Err(_) => {
+                    let centroid = contacts.iter().fold(Vector3::zeros(), |a, c| a + c) / k as f64;
+                    unknown_run = (target.xy() - centroid.xy()).norm();
+                    (centroid, n)
+                }
             };
             let nz = normal.z.max(0.2);
             let dz =
                 -(normal.x * (target.x - centroid.x) + normal.y * (target.y - centroid.y)) / nz;
             target.z = centroid.z + dz + self.settings.pattern.hover_height_m;
         }
+        let fast_m = unknown_run * motion.slope_clearance_rad.tan();
+        target.z += fast_m;
         let transfer = Segment {
             from_W: lifted,
             to_W: target,
@@ -736,7 +791,11 @@ impl Explorer {
             duration: ((target - lifted).norm() * 1.5 / motion.transfer_speed_mps)
                 .max(motion.min_transfer_s),
         };
-        self.phase = Phase::Retract { lift, transfer };
+        self.phase = Phase::Retract {
+            lift,
+            transfer,
+            fast_m,
+        };
     }
 
     fn finish(&mut self, t: f64, failure: Option<ExplorationFailure>) {

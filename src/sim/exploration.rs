@@ -21,7 +21,7 @@ use super::error::{Result, SimError, in_range};
 use super::sensors::{SensorNoiseSettings, Sensors};
 use super::stand::StandingSettings;
 use super::terrain::{TerrainSettings, TileSpec};
-use super::world::{SimSettings, SimWorld};
+use super::world::{PhysicsSettings, SimSettings, SimWorld};
 use crate::estimation::{
     Explorer, ExplorerSettings, FootCommand, FootMeasurement, FootholdEstimate, FrictionCone,
     SlideOutcome, Tracking,
@@ -363,6 +363,8 @@ pub struct TrialSettings {
     pub start_height_m: f64,
     /// Give up an exploration after this long, s. Default 60.
     pub max_exploration_s: f64,
+    /// The physics (time step, contact softness, solver iterations).
+    pub physics: PhysicsSettings,
     /// The explorer.
     pub explorer: ExplorerSettings,
     /// The probing leg's driver.
@@ -386,6 +388,7 @@ impl Default for TrialSettings {
             swing_speed_mps: 0.5,
             start_height_m: 0.06,
             max_exploration_s: 60.0,
+            physics: PhysicsSettings::default(),
             explorer: sim_explorer_settings(),
             probe: ProbeSettings::default(),
             controller: crate::wbc::ControllerSettings::default(),
@@ -465,8 +468,12 @@ pub fn run_exploration_trial(
         &q0,
     )?;
     let foot0 = *data.foot_position(leg);
-    let p_star = Vector3::new(foot0.x + settings.step_ahead_m, foot0.y, 0.0);
-    let terrain = probe_terrain(&p_star, site, settings)?;
+    // The foothold as the explorer sees it: where the foot centre is when the sphere
+    // touches the probe tile's centre (the contacts it records are foot centres).
+    let radius = model.leg(leg).foot_radius.unwrap_or(0.0);
+    let p_ground = Vector3::new(foot0.x + settings.step_ahead_m, foot0.y, 0.0);
+    let terrain = probe_terrain(&p_ground, site, settings)?;
+    let p_star = p_ground + site_normal(site) * radius;
     let mut sensors = if noise {
         SensorNoiseSettings::default()
     } else {
@@ -476,6 +483,7 @@ pub fn run_exploration_trial(
     let sim = SimSettings {
         terrain,
         sensors,
+        physics: settings.physics.clone(),
         ..Default::default()
     };
     let mut world = SimWorld::new(model, sim)?;

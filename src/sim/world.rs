@@ -221,6 +221,8 @@ pub struct FootContactTruth {
     pub v_WF: Vector3<f64>,
     /// Angular velocity of the foot's body (the shank), world, rad/s.
     pub w_foot_W: Vector3<f64>,
+    /// Orientation of the foot's body (the shank), world.
+    pub R_WF: UnitQuaternion<f64>,
     /// Number of solver contact points.
     pub points: usize,
 }
@@ -268,8 +270,15 @@ pub struct TraceSample {
 pub struct EvaluationRecord {
     /// Largest slip of each foot over all its contact episodes, m: the length of the
     /// tangential sliding displacement of the foot's material point at the contact,
-    /// `|∫ (I - n nᵀ) (v_F + ω × (c - p_F)) dt|` over the episode (rolling of the sphere
-    /// is not slip).
+    /// `|Σ (I - n nᵀ) (Δp_F - r θ × n)|` over the episode's physics steps, where `Δp_F`
+    /// is the step's displacement of the foot centre, `θ` the rotation vector of the
+    /// foot body's rotation over the step, `r` the foot radius and `n` the contact
+    /// normal (rolling of the sphere is not slip). It is the step-wise form of
+    /// `∫ (I - n nᵀ) (v_F + ω × (c - p_F)) dt`, taken from poses rather than velocities:
+    /// rapier's end-of-step velocities do not integrate to its poses (its soft-contact
+    /// stabilisation moves bodies with bias velocities it then removes), and summed over
+    /// an 18 s probing run a velocity integral drifted to 1.9 mm for a stance foot whose
+    /// contact point stayed within 0.2 mm.
     pub max_slip_m: [f64; 4],
     /// Slip of the current contact episode of each foot, m (0 without contact).
     pub slip_m: [f64; 4],
@@ -289,6 +298,8 @@ pub struct EvaluationRecord {
     anchor_W: [Vector3<f64>; 4],
     anchor_normal_W: [Vector3<f64>; 4],
     sliding_W: [Vector3<f64>; 4],
+    /// Foot poses at the previous monitored step (None before the first).
+    prev_pose_W: Option<[(Vector3<f64>, UnitQuaternion<f64>); 4]>,
 }
 
 impl EvaluationRecord {
@@ -630,6 +641,9 @@ impl SimWorld {
             );
             feet[li].v_WF = self.model.foot_jacobian_floating(&self.data, leg) * nu;
             let mut w = state.w_WB;
+            if let Some(X) = self.data.joint_pose(leg, 2) {
+                feet[li].R_WF = X.rotation;
+            }
             for k in 0..3 {
                 if let Some(X) = self.data.joint_pose(leg, k) {
                     w += X.rotation
@@ -649,11 +663,13 @@ impl SimWorld {
 
     fn monitor(&mut self) {
         let m = &self.settings.monitor;
-        let dt = self.settings.physics.dt_s;
         let r = &mut self.record;
+        let poses = self.truth.feet.map(|f| (f.p_WF, f.R_WF));
+        let prev = r.prev_pose_W.replace(poses);
         for (i, foot) in self.truth.feet.iter().enumerate() {
             if foot.normal_force() > m.contact_force_threshold_n {
-                if !r.in_contact[i] {
+                let new_episode = !r.in_contact[i];
+                if new_episode {
                     r.in_contact[i] = true;
                     r.anchor_W[i] = foot.p_WF;
                     r.anchor_normal_W[i] = foot.normal_W;
@@ -662,9 +678,13 @@ impl SimWorld {
                 let d = foot.p_WF - r.anchor_W[i];
                 let travel = (d - n * n.dot(&d)).norm();
                 r.max_foot_travel_m[i] = r.max_foot_travel_m[i].max(travel);
-                let n_now = foot.normal_W;
-                let v_c = foot.v_WF + foot.w_foot_W.cross(&(foot.p_W - foot.p_WF));
-                r.sliding_W[i] += (v_c - n_now * n_now.dot(&v_c)) * dt;
+                if let (false, Some(prev)) = (new_episode, prev) {
+                    let (p0, R0) = prev[i];
+                    let n_now = foot.normal_W;
+                    let theta = (foot.R_WF * R0.inverse()).scaled_axis();
+                    let step = (foot.p_WF - p0) - theta.cross(&n_now) * self.robot.foot_radius_m[i];
+                    r.sliding_W[i] += step - n_now * n_now.dot(&step);
+                }
                 let slip = r.sliding_W[i].norm();
                 r.slip_m[i] = slip;
                 r.max_slip_m[i] = r.max_slip_m[i].max(slip);

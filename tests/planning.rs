@@ -1,14 +1,15 @@
 //! Footstep planning: the crawl planner's stability margins and progress, swing
 //! clearance, and the haptic plugin's decisions and memory.
 
+use haptic_foothold::FrictionCone;
 use haptic_foothold::estimation::{
     Classification, ExplorationFailure, FootholdEstimate, MAX_TOUCHES, synthetic::slope_normal,
 };
 use haptic_foothold::planning::{
     CRAWL_ORDER, CrawlPlanner, CrawlSettings, Decision, FootstepPlanner, HapticPlugin,
-    HapticPluginSettings, PlannerState, PlanningError, RejectReason, SwingTrajectory,
+    HapticPluginSettings, NextStance, PlannerState, PlanningError, RejectReason, SwingTrajectory,
 };
-use haptic_foothold::wbc::Leg;
+use haptic_foothold::wbc::{Leg, StanceContact};
 use nalgebra::{Unit, Vector2, Vector3};
 
 fn standing_state(x: f64) -> PlannerState {
@@ -174,11 +175,16 @@ fn swing_clears_the_higher_end_and_lands_on_target() {
     assert!(SwingTrajectory::new(from, to, -0.1, 0.5, 0.0).is_err());
 }
 
-fn estimate(normal: Unit<Vector3<f64>>, mu: f64, bound: f64) -> FootholdEstimate {
+fn estimate_at(
+    centre: Vector2<f64>,
+    normal: Unit<Vector3<f64>>,
+    mu: f64,
+    bound: f64,
+) -> FootholdEstimate {
     let mut contacts = [Vector3::zeros(); MAX_TOUCHES];
     for (k, c) in contacts.iter_mut().enumerate().take(6) {
         let a = std::f64::consts::TAU * k as f64 / 6.0;
-        *c = Vector3::new(0.5 + 0.04 * a.cos(), 0.2 + 0.04 * a.sin(), 0.0);
+        *c = Vector3::new(centre.x + 0.04 * a.cos(), centre.y + 0.04 * a.sin(), 0.03);
     }
     FootholdEstimate {
         contacts_W: contacts,
@@ -200,6 +206,34 @@ fn estimate(normal: Unit<Vector3<f64>>, mu: f64, bound: f64) -> FootholdEstimate
     }
 }
 
+/// Where the right front foot is judged: a little ahead of its nominal place.
+const RF_AT: [f64; 2] = [0.45, -0.216];
+
+fn estimate(normal: Unit<Vector3<f64>>, mu: f64, bound: f64) -> FootholdEstimate {
+    estimate_at(Vector2::new(RF_AT[0], RF_AT[1]), normal, mu, bound)
+}
+
+/// The other three feet standing at their nominal places on flat ground of `mu` (exact
+/// cones), the 35 kg robot's centre of mass 0.45 m up, the gait's 6 cm margin.
+fn stance(mu: f64) -> NextStance {
+    let s = CrawlSettings::default();
+    let mut feet = [None; 4];
+    for l in [Leg::LeftFront, Leg::LeftHind, Leg::RightHind] {
+        let n = s.nominal_feet_B[l.index()];
+        feet[l.index()] = Some(StanceContact {
+            p_WF: Vector3::new(n[0], n[1], 0.0),
+            cone: FrictionCone::exact(Vector3::z(), mu).unwrap(),
+        });
+    }
+    NextStance {
+        feet,
+        p_WCom: Vector3::new(0.0, 0.0, 0.45),
+        mass_kg: 35.0,
+        com_margin_m: 0.06,
+        foot_radius_m: 0.03,
+    }
+}
+
 fn plugin() -> HapticPlugin<CrawlPlanner> {
     HapticPlugin::new(
         CrawlPlanner::new(CrawlSettings::default()).unwrap(),
@@ -208,100 +242,143 @@ fn plugin() -> HapticPlugin<CrawlPlanner> {
     .unwrap()
 }
 
+/// A right front step to [`RF_AT`].
 fn a_step(p: &mut HapticPlugin<CrawlPlanner>) -> haptic_foothold::planning::PlannedStep {
-    p.next_step(&standing_state(0.0), &Vector3::new(2.0, 0.0, 0.0))
+    let mut step = p
+        .next_step(&standing_state(0.0), &Vector3::new(2.0, 0.0, 0.0))
         .unwrap()
-        .unwrap()
+        .unwrap();
+    step.leg = Leg::RightFront;
+    step.foothold_W = Vector3::new(RF_AT[0], RF_AT[1], 0.0);
+    step
 }
 
 #[test]
 fn plugin_accepts_a_good_foothold_and_reuses_it() {
     let mut p = plugin();
-    let mut step = a_step(&mut p);
-    step.foothold_W = Vector3::new(0.5, 0.2, 0.0);
+    let step = a_step(&mut p);
     let e = estimate(slope_normal(0.1, 0.0), 0.6, 0.02);
-    let d = p.judge(&step, &e).unwrap();
+    let d = p.judge(&step, &e, &stance(0.7)).unwrap();
     let cone = *d.cone().expect("accepted");
     assert_eq!(d, Decision::Accepted(cone));
     assert_eq!(cone.mu(), 0.6);
     // Another foot planned 2 cm away reuses it; 10 cm away does not.
     let mut near = step;
     near.foothold_W.x += 0.02;
-    assert_eq!(p.recall(&near), Some(Decision::Reused(cone)));
+    assert_eq!(
+        p.recall(&near, &stance(0.7)).unwrap(),
+        Some(Decision::Reused(cone))
+    );
     let mut far = step;
     far.foothold_W.x += 0.10;
-    assert_eq!(p.recall(&far), None);
+    assert_eq!(p.recall(&far, &stance(0.7)).unwrap(), None);
     assert_eq!(p.records().len(), 2);
 }
 
 #[test]
-fn plugin_rejects_edges_steep_slopes_uncertain_and_missing_ground() {
+fn steepness_is_judged_with_the_stance_that_carries_the_foot() {
     let mut p = plugin();
     let step = a_step(&mut p);
+    // 0.35 rad with mu 0.5: a foot that had to take the lateral allowance alone would
+    // need tan(0.35 + atan 0.1 + 0.03) = 0.52 > tan(atan 0.5 - 0.02) = 0.47, but the
+    // other feet on grippy ground share it: accepted, whichever way the slope faces.
+    for direction in [0.0, 1.0, 2.0, 3.0, 4.0, 5.0] {
+        let steep = estimate(slope_normal(0.35, direction), 0.5, 0.02);
+        let d = p.judge(&step, &steep, &stance(0.8)).unwrap();
+        assert!(d.cone().is_some(), "direction {direction}: {d:?}");
+    }
+    // With the other feet on slippery ground, nobody can take the push: too steep,
+    // and the reason names the triangle that failed.
+    let steep = estimate(slope_normal(0.35, 0.0), 0.5, 0.02);
+    match p.judge(&step, &steep, &stance(0.12)).unwrap() {
+        Decision::Rejected(RejectReason::TooSteep {
+            failed_with: Some(with),
+            available_mu,
+            inclination_rad,
+            ..
+        }) => {
+            assert!(!with.contains(&Leg::RightFront));
+            assert!((inclination_rad - 0.35).abs() < 1e-9);
+            assert!(available_mu < 0.5);
+        }
+        other => panic!("expected TooSteep, got {other:?}"),
+    }
+    // Recalled in a grippy stance, the same foothold is reused without exploring.
+    let mut again = step;
+    again.foothold_W.x += 0.01;
+    assert!(matches!(
+        p.recall(&again, &stance(0.8)).unwrap(),
+        Some(Decision::Reused(_))
+    ));
+    // The shrunk cone matters: flat ground with mu 0.1 holds with delta 0 but leaves no
+    // room with delta 0.08 (atan 0.1 - 0.08 - 0.03 < 0).
+    let flat = |bound| estimate(Vector3::z_axis(), 0.1, bound);
+    assert!(
+        p.judge(&step, &flat(0.0), &stance(0.8))
+            .unwrap()
+            .cone()
+            .is_some()
+    );
+    assert!(matches!(
+        p.judge(&step, &flat(0.08), &stance(0.8)).unwrap(),
+        Decision::Rejected(RejectReason::TooSteep {
+            failed_with: None,
+            ..
+        })
+    ));
+    // A foothold almost on the line of two other feet leaves no room for the COM.
+    let mut thin = step;
+    thin.foothold_W = Vector3::new(0.0, 0.19, 0.0);
+    let e = estimate_at(Vector2::new(0.0, 0.19), Vector3::z_axis(), 0.8, 0.02);
+    match p.judge(&thin, &e, &stance(0.8)).unwrap() {
+        Decision::Rejected(RejectReason::ThinSupport { inradius_m, with }) => {
+            assert!(inradius_m < 0.06);
+            assert!(with.contains(&Leg::LeftFront) && with.contains(&Leg::LeftHind));
+        }
+        other => panic!("expected ThinSupport, got {other:?}"),
+    }
+}
+
+#[test]
+fn plugin_rejects_edges_uncertain_and_missing_ground() {
+    let mut p = plugin();
+    let step = a_step(&mut p);
+    let st = stance(0.8);
     let mut edge = estimate(Vector3::z_axis(), 0.6, 0.02);
     edge.classification = Classification::NonPlanar {
         rms_residual_m: 4e-3,
         p_value: 1e-6,
     };
     assert!(matches!(
-        p.judge(&step, &edge).unwrap(),
+        p.judge(&step, &edge, &st).unwrap(),
         Decision::Rejected(RejectReason::NonPlanar { .. })
     ));
-    // 0.35 rad with mu 0.4: tan(0.35 + atan 0.1 + 0.03) = 0.50 > 0.4.
-    let steep = estimate(slope_normal(0.35, 1.0), 0.4, 0.02);
-    match p.judge(&step, &steep).unwrap() {
-        Decision::Rejected(RejectReason::TooSteep {
-            required_mu,
-            available_mu,
-            ..
-        }) => {
-            assert!(required_mu > available_mu);
-        }
-        other => panic!("expected TooSteep, got {other:?}"),
-    }
-    // The same slope with mu 0.9 is fine.
-    assert!(
-        p.judge(&step, &estimate(slope_normal(0.35, 1.0), 0.9, 0.02))
-            .unwrap()
-            .cone()
-            .is_some()
-    );
-    // The shrunk cone matters: mu 0.52 passes with delta 0 but not with delta 0.08
-    // (needed: tan(0.3 + atan 0.1 + 0.03) = 0.458; tan(atan 0.52 - 0.08) = 0.42).
-    assert!(
-        p.judge(&step, &estimate(slope_normal(0.3, 0.0), 0.52, 0.0))
-            .unwrap()
-            .cone()
-            .is_some()
-    );
-    assert!(
-        p.judge(&step, &estimate(slope_normal(0.3, 0.0), 0.52, 0.08))
-            .unwrap()
-            .cone()
-            .is_none()
-    );
     let vague = estimate(Vector3::z_axis(), 0.6, 0.3);
     assert!(matches!(
-        p.judge(&step, &vague).unwrap(),
+        p.judge(&step, &vague, &st).unwrap(),
         Decision::Rejected(RejectReason::TooUncertain { .. })
     ));
     let mut unsure = estimate(Vector3::z_axis(), 0.6, 0.02);
     unsure.mu_confidence = 0.5;
     assert!(matches!(
-        p.judge(&step, &unsure).unwrap(),
+        p.judge(&step, &unsure, &st).unwrap(),
         Decision::Rejected(RejectReason::TooUncertain { .. })
     ));
     let mut missing = estimate(Vector3::z_axis(), 0.6, 0.02);
     missing.failure = Some(ExplorationFailure::NoContact);
     missing.touches = 0;
     assert_eq!(
-        p.judge(&step, &missing).unwrap(),
+        p.judge(&step, &missing, &st).unwrap(),
         Decision::Rejected(RejectReason::NoContact)
     );
-    // A rejected foothold is recalled as rejected, not explored again.
+    // A foothold rejected for its own sake is recalled as rejected, not explored again,
+    // whatever the stance.
     let mut again = step;
-    again.foothold_W = Vector3::new(0.5, 0.2, 0.0);
-    assert!(matches!(p.recall(&again), Some(Decision::Rejected(_))));
+    again.foothold_W.x += 0.01;
+    assert!(matches!(
+        p.recall(&again, &stance(0.9)).unwrap(),
+        Some(Decision::Rejected(RejectReason::NonPlanar { .. }))
+    ));
 }
 
 #[test]
@@ -328,8 +405,33 @@ fn plugin_rejects_bad_settings_and_numbers() {
     let mut bad = estimate(Vector3::z_axis(), 0.6, 0.02);
     bad.contacts_W[1].x = f64::INFINITY;
     assert!(matches!(
-        p.judge(&step, &bad),
+        p.judge(&step, &bad, &stance(0.8)),
         Err(PlanningError::NonFinite { .. })
     ));
+    let good = estimate(Vector3::z_axis(), 0.6, 0.02);
+    let mut nan_com = stance(0.8);
+    nan_com.p_WCom.z = f64::NAN;
+    assert!(matches!(
+        p.judge(&step, &good, &nan_com),
+        Err(PlanningError::NonFinite { .. })
+    ));
+    let mut one_foot = stance(0.8);
+    one_foot.feet[Leg::LeftHind.index()] = None;
+    one_foot.feet[Leg::RightHind.index()] = None;
+    assert!(matches!(
+        p.judge(&step, &good, &one_foot),
+        Err(PlanningError::OutOfRange {
+            what: "stance feet",
+            ..
+        })
+    ));
+    let mut no_mass = stance(0.8);
+    no_mass.mass_kg = -1.0;
+    assert!(matches!(
+        p.judge(&step, &good, &no_mass),
+        Err(PlanningError::OutOfRange { .. })
+    ));
+    // Nothing was recorded or remembered.
     assert!(p.records().is_empty());
+    assert!(p.known().is_empty());
 }

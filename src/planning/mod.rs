@@ -13,6 +13,7 @@ pub use crawl::{
 };
 pub use error::PlanningError;
 pub use haptic::{
-    Decision, DecisionRecord, HapticPlugin, HapticPluginSettings, KnownFoothold, RejectReason,
+    Decision, DecisionRecord, HapticPlugin, HapticPluginSettings, KnownFoothold, NextStance,
+    RejectReason,
 };
 pub use swing::SwingTrajectory;

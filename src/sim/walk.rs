@@ -23,12 +23,12 @@ use super::terrain::{RandomWedgeSettings, TerrainSettings};
 use super::world::{MonitorSettings, PhysicsSettings, SimSettings, SimWorld};
 use crate::estimation::{ContactDetector, ContactDetectorSettings, ExplorerSettings, FrictionCone};
 use crate::planning::{
-    CrawlPlanner, CrawlSettings, Decision, HapticPlugin, HapticPluginSettings, PlannedStep,
-    PlannerState, RejectReason, SwingTrajectory, support_point,
+    CrawlPlanner, CrawlSettings, Decision, HapticPlugin, HapticPluginSettings, NextStance,
+    PlannedStep, PlannerState, RejectReason, SwingTrajectory, support_point,
 };
 use crate::wbc::{
-    Controller, ControllerSettings, Leg, LegCommand, RobotData, RobotModel, SwingCommand,
-    TrunkTarget,
+    Controller, ControllerSettings, Leg, LegCommand, RobotData, RobotModel, StanceContact,
+    SwingCommand, TrunkTarget,
 };
 
 /// Timing and geometry of the crawl.
@@ -456,6 +456,32 @@ impl Walker<'_> {
         }
     }
 
+    /// The stance `leg`'s foothold joins: the other feet's contact points (sphere centre
+    /// minus the radius along the cone's normal) with their cones, the centre of mass,
+    /// the mass, the gait's margin. From the last [`Walker::sense`].
+    fn next_stance(&self, leg: Leg) -> NextStance {
+        let mut feet = [None; 4];
+        for l in Leg::ALL {
+            if l == leg {
+                continue;
+            }
+            if let LegCommand::Stance(cone) = &self.legs[l.index()] {
+                let r = self.model.leg(l).foot_radius.unwrap_or(0.0);
+                feet[l.index()] = Some(StanceContact {
+                    p_WF: self.data.foot_position(l) - cone.normal().into_inner() * r,
+                    cone: *cone,
+                });
+            }
+        }
+        NextStance {
+            feet,
+            p_WCom: *self.data.com(),
+            mass_kg: self.model.total_mass(),
+            com_margin_m: self.settings.gait.com_margin_m,
+            foot_radius_m: self.model.leg(leg).foot_radius.unwrap_or(0.0),
+        }
+    }
+
     fn stand_on(&mut self, leg: Leg, cone: FrictionCone) {
         self.legs[leg.index()] = LegCommand::Stance(cone);
         self.world.restart_contact_episode(leg);
@@ -526,7 +552,8 @@ impl Walker<'_> {
                 }
             };
         }
-        if let Some(decision) = plugin.recall(step) {
+        let stance = self.next_stance(leg);
+        if let Some(decision) = plugin.recall(step, &stance)? {
             if let Decision::Reused(cone) = decision {
                 if !self.swing(leg, hover)? {
                     return Ok(Attempt::Stopped("fell or timed out".into()));
@@ -575,7 +602,8 @@ impl Walker<'_> {
         }
         self.sense()?;
         let estimate = *driver.explorer().estimate();
-        let decision = plugin.judge(step, &estimate)?;
+        let stance = self.next_stance(leg);
+        let decision = plugin.judge(step, &estimate, &stance)?;
         match decision {
             Decision::Accepted(cone) | Decision::Reused(cone) => {
                 // The touches and slides leave the foot off the foothold's centre: step

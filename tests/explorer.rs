@@ -81,6 +81,16 @@ impl Foot {
 }
 
 fn run(settings: ExplorerSettings, ground: &Ground, p_star: Vector3<f64>) -> Explorer {
+    run_observed(settings, ground, p_star, &mut |_, _| {})
+}
+
+/// [`run`], calling `observe` with the explorer and its command after every step.
+fn run_observed(
+    settings: ExplorerSettings,
+    ground: &Ground,
+    p_star: Vector3<f64>,
+    observe: &mut dyn FnMut(&Explorer, &FootCommand),
+) -> Explorer {
     let mut ex = Explorer::new(settings).unwrap();
     let mut foot = Foot {
         p: p_star + Vector3::new(0.0, 0.0, 0.08),
@@ -99,6 +109,7 @@ fn run(settings: ExplorerSettings, ground: &Ground, p_star: Vector3<f64>) -> Exp
             force_W: foot.f,
         };
         let cmd = ex.step(&m).unwrap();
+        observe(&ex, &cmd);
         foot.apply(ground, &cmd);
     }
     ex
@@ -369,30 +380,12 @@ fn settings_round_trip_through_serde_and_reject_bad_values() {
 /// The lowest height (along the normal) of the foot command above the ground during
 /// the moves between touches of one exploration.
 fn lowest_transfer_command(settings: ExplorerSettings, ground: &Ground) -> f64 {
-    let mut ex = Explorer::new(settings).unwrap();
-    let p_star = Vector3::zeros();
-    let mut foot = Foot {
-        p: p_star + Vector3::new(0.0, 0.0, 0.08),
-        v: Vector3::zeros(),
-        f: Vector3::zeros(),
-    };
-    ex.start(p_star, foot.p, Vector3::z(), 0.0).unwrap();
-    let (mut t, mut lowest) = (0.0, f64::INFINITY);
-    while !ex.is_done() {
-        t += DT;
-        assert!(t < 60.0);
-        let m = FootMeasurement {
-            time_s: t,
-            position_W: foot.p,
-            velocity_W: foot.v,
-            force_W: foot.f,
-        };
-        let cmd = ex.step(&m).unwrap();
+    let mut lowest = f64::INFINITY;
+    run_observed(settings, ground, Vector3::zeros(), &mut |ex, cmd| {
         if ex.phase() == "retracting" {
             lowest = lowest.min(ground.height(&cmd.position_W));
         }
-        foot.apply(ground, &cmd);
-    }
+    });
     lowest
 }
 
@@ -401,23 +394,7 @@ fn moves_between_touches_clear_an_unseen_slope() {
     // A 0.5 rad slope, p* given at the height of the ground under it: before three touches
     // give a plane the explorer cannot know which way it rises, and moves as if it rose
     // toward each next touch at up to `slope_clearance_rad`.
-    for k in 0..8 {
-        let azimuth = std::f64::consts::TAU * k as f64 / 8.0;
-        let n = slope_normal(0.5, azimuth);
-        let ground = Ground {
-            normal_left: n,
-            normal_right: n,
-            mu: 0.8,
-        };
-        let s = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
-        let lowest = lowest_transfer_command(s, &ground);
-        assert!(
-            lowest > -1e-9,
-            "azimuth {azimuth:.2}: command {lowest} m into the slope"
-        );
-    }
-    // Without the clearance the moves cut into the slope where it rises toward them.
-    let mut worst = f64::INFINITY;
+    let mut worst_without = f64::INFINITY;
     for k in 0..8 {
         let azimuth = std::f64::consts::TAU * k as f64 / 8.0;
         let n = slope_normal(0.5, azimuth);
@@ -427,8 +404,14 @@ fn moves_between_touches_clear_an_unseen_slope() {
             mu: 0.8,
         };
         let mut s = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
+        let lowest = lowest_transfer_command(s, &ground);
+        assert!(
+            lowest > -1e-9,
+            "azimuth {azimuth:.2}: command {lowest} m into the slope"
+        );
         s.motion.slope_clearance_rad = 0.0;
-        worst = worst.min(lowest_transfer_command(s, &ground));
+        worst_without = worst_without.min(lowest_transfer_command(s, &ground));
     }
-    assert!(worst < -5e-3, "{worst}");
+    // Without the clearance the moves cut into the slope where it rises toward them.
+    assert!(worst_without < -5e-3, "{worst_without}");
 }

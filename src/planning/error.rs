@@ -22,6 +22,9 @@ pub enum PlanningError {
         /// The allowed range, in words.
         allowed: &'static str,
     },
+    /// The stance-force solver of the plugin's stance check could not be set up.
+    #[error("stance check: {0}")]
+    StanceSolver(#[from] crate::wbc::WbcError),
     /// The three stance feet leave no room for the centre of mass with the margin.
     #[error("support triangle leaves {inradius_m} m for the COM, margin {margin_m} m needed")]
     SupportTooSmall {

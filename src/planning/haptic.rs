@@ -262,17 +262,13 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
     /// Wraps `planner`.
     ///
     /// # Errors
-    /// A validation error of the settings.
+    /// A validation error of the settings; [`PlanningError::StanceSolver`] if the stance
+    /// check's solver cannot be set up.
     pub fn new(planner: P, settings: HapticPluginSettings) -> Result<Self> {
         settings.validate()?;
         let solver = StanceForceSolver::new(StanceForceSettings {
             cone_mode: ConeMode::Nominal,
             ..Default::default()
-        })
-        .map_err(|_| PlanningError::OutOfRange {
-            what: "stance solver",
-            value: f64::NAN,
-            allowed: "a solver that sets up",
         })?;
         Ok(Self {
             planner,

@@ -84,12 +84,13 @@ fn run(settings: ExplorerSettings, ground: &Ground, p_star: Vector3<f64>) -> Exp
     run_observed(settings, ground, p_star, &mut |_, _| {})
 }
 
-/// [`run`], calling `observe` with the explorer and its command after every step.
+/// [`run`], calling `observe` with the explorer and its command after every step (it may
+/// change the explorer, e.g. cap the normal force).
 fn run_observed(
     settings: ExplorerSettings,
     ground: &Ground,
     p_star: Vector3<f64>,
-    observe: &mut dyn FnMut(&Explorer, &FootCommand),
+    observe: &mut dyn FnMut(&mut Explorer, &FootCommand),
 ) -> Explorer {
     let mut ex = Explorer::new(settings).unwrap();
     let mut foot = Foot {
@@ -109,7 +110,7 @@ fn run_observed(
             force_W: foot.f,
         };
         let cmd = ex.step(&m).unwrap();
-        observe(&ex, &cmd);
+        observe(&mut ex, &cmd);
         foot.apply(ground, &cmd);
     }
     ex
@@ -313,49 +314,36 @@ fn slide_force_keeps_the_ratio_under_the_cap() {
         normal_right: n,
         mu: 0.9,
     };
-    let mut ex = Explorer::new(settings(
-        NormalCriterion::calibrated(),
-        FrictionStrategy::bisection(),
-    ))
-    .unwrap();
-    let mut foot = Foot {
-        p: Vector3::new(0.0, 0.0, 0.08),
-        v: Vector3::zeros(),
-        f: Vector3::zeros(),
-    };
-    ex.start(Vector3::zeros(), foot.p, Vector3::z(), 0.0)
-        .unwrap();
-    ex.set_normal_force_cap(30.0).unwrap();
-    let mut t = 0.0;
     let mut checked = 0;
-    while !ex.is_done() {
-        t += DT;
-        assert!(t < 60.0);
-        let ratio = ex.friction().next_ratio();
-        let sliding = ex.phase() == "sliding";
-        let m = FootMeasurement {
-            time_s: t,
-            position_W: foot.p,
-            velocity_W: foot.v,
-            force_W: foot.f,
-        };
-        let cmd = ex.step(&m).unwrap();
-        if sliding && ex.phase() == "sliding" {
-            let en = ex.estimate().normal_W.into_inner();
-            let push = -en.dot(&cmd.force_W);
-            let f_t = (cmd.force_W + en * push).norm();
-            assert!(push <= 30.0 + 1e-9, "normal force {push}");
-            if push > 1e-6 {
-                assert!(
-                    (f_t / push - ratio).abs() < 1e-9,
-                    "ratio {} vs {ratio}",
-                    f_t / push
-                );
-                checked += 1;
+    let mut was_sliding = false;
+    run_observed(
+        settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
+        &ground,
+        Vector3::zeros(),
+        &mut |ex, cmd| {
+            if ex.estimate().touches == 0 {
+                ex.set_normal_force_cap(30.0).unwrap();
             }
-        }
-        foot.apply(&ground, &cmd);
-    }
+            // A command of the slide itself (not the settle step that starts it).
+            let sliding = ex.phase() == "sliding";
+            if was_sliding && sliding {
+                let ratio = ex.friction().next_ratio();
+                let en = ex.estimate().normal_W.into_inner();
+                let push = -en.dot(&cmd.force_W);
+                let f_t = (cmd.force_W + en * push).norm();
+                assert!(push <= 30.0 + 1e-9, "normal force {push}");
+                if push > 1e-6 {
+                    assert!(
+                        (f_t / push - ratio).abs() < 1e-9,
+                        "ratio {} vs {ratio}",
+                        f_t / push
+                    );
+                    checked += 1;
+                }
+            }
+            was_sliding = sliding;
+        },
+    );
     assert!(checked > 10);
 }
 

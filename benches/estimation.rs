@@ -57,7 +57,7 @@ fn explorer_step(c: &mut Criterion) {
         panic!("{e}");
     }
     let mut t = 0.0;
-    while ex.phase() != "approaching" {
+    while ex.phase() != haptic_foothold::estimation::ExplorerPhase::Approaching {
         t += 0.0025;
         let m = FootMeasurement {
             time_s: t,

@@ -2,14 +2,19 @@
 //! The haptic plugin's judgement of one explored foothold: the stance check solves an
 //! exact-wrench SOCP for each support triangle the foothold makes with two of the other
 //! three feet and each corner of the lateral allowance (3 × 4 = 12 clarabel solves).
+//! `plugin_judge_in_stance` times the whole one-shot `judge`; `haptic_plugin/judge_poll_one`
+//! times one `poll(1)` of the same judgement spread over ticks (one of its 12 solves; the
+//! untimed `begin_judge` starts the next job when one is finished).
+
+use std::time::{Duration, Instant};
 
 use criterion::{BatchSize, Criterion, black_box, criterion_group, criterion_main};
 use haptic_foothold::FrictionCone;
 use haptic_foothold::estimation::synthetic::slope_normal;
 use haptic_foothold::estimation::{Classification, FootholdEstimate, MAX_TOUCHES};
 use haptic_foothold::planning::{
-    CrawlPlanner, CrawlSettings, FootstepPlanner, HapticPlugin, HapticPluginSettings, NextStance,
-    PlannerState,
+    CrawlPlanner, CrawlSettings, FootstepPlanner, HapticPlugin, HapticPluginSettings,
+    MAX_JUDGE_SOLVES, NextStance, PlannerState,
 };
 use haptic_foothold::wbc::{Leg, StanceContact};
 use nalgebra::Vector3;
@@ -83,6 +88,33 @@ fn judge(c: &mut Criterion) {
             BatchSize::SmallInput,
         )
     });
+    let mut plugin = fresh();
+    let begin = |p: &mut HapticPlugin<CrawlPlanner>| {
+        if let Err(e) = p.begin_judge(&step, &estimate, &stance) {
+            panic!("{e}");
+        }
+    };
+    begin(&mut plugin);
+    assert_eq!(plugin.pending_solves(), Some(MAX_JUDGE_SOLVES));
+    let mut group = c.benchmark_group("haptic_plugin");
+    group.bench_function("judge_poll_one", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                if plugin.pending_solves().is_none() {
+                    begin(&mut plugin);
+                }
+                let t = Instant::now();
+                let polled = plugin.poll(black_box(1));
+                total += t.elapsed();
+                if let Err(e) = black_box(polled) {
+                    panic!("{e}");
+                }
+            }
+            total
+        })
+    });
+    group.finish();
 }
 
 criterion_group!(benches, judge);

@@ -8,7 +8,9 @@ use haptic_foothold::FrictionCone;
 use haptic_foothold::sim::{
     MonitorSettings, PhysicsSettings, SimSettings, SimWorld, StandingSettings, TerrainSettings,
 };
-use haptic_foothold::wbc::{Controller, ControllerSettings, LegCommand, RobotModel, TrunkTarget};
+use haptic_foothold::wbc::{
+    Controller, ControllerInput, ControllerSettings, LegCommand, RobotModel, TrunkTarget,
+};
 use nalgebra::Vector3;
 
 struct Standing {
@@ -52,7 +54,11 @@ impl Standing {
             let sensors = self.world.sense();
             let out = self
                 .controller
-                .step(&sensors.controller_input(self.trunk, self.legs))
+                .step(&ControllerInput {
+                    state: sensors,
+                    trunk: self.trunk,
+                    legs: self.legs,
+                })
                 .unwrap();
             self.world.apply(&out.tau).unwrap();
             self.world.step_control_period().unwrap();

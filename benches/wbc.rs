@@ -1,7 +1,8 @@
 //! Benchmarks of the whole-body controller, side by side in one run:
 //! the stance-force SOCP for 3 and 4 feet with the reused solver (exact cone), the same
 //! problems with the 4-sided inscribed pyramid (linear constraints, also clarabel), and
-//! the whole control tick (kinematics + SOCP + torques). Before timing, prints how
+//! the whole control tick (kinematics + SOCP + torques), and the probe-cap SOCP (the
+//! largest slide normal force for one direction, one solve). Before timing, prints how
 //! often the pyramid cannot track a wrench that the cone tracks (1000 seeded instances).
 #![allow(clippy::needless_range_loop, dead_code)]
 
@@ -14,10 +15,10 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use haptic_foothold::FrictionCone;
 use haptic_foothold::wbc::{
     ConeMode, Controller, ControllerInput, ControllerSettings, FrictionModel, LegCommand,
-    RobotModel, StanceForceSettings, StanceForceSolver, StanceProblem, Tracking, TrunkTarget,
-    WbcError,
+    ProbeCapProblem, ProbeCapSolver, RobotModel, RobotState, StanceForceSettings,
+    StanceForceSolver, StanceProblem, Tracking, TrunkTarget, WbcError,
 };
-use nalgebra::{SVector, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{SVector, Unit, UnitQuaternion, Vector3, Vector6};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -139,21 +140,23 @@ fn bench_tick(c: &mut Criterion) {
                 0.05,
             )
             .unwrap();
-            ControllerInput {
-                p_WB: p + Vector3::new(
+            let mut state = RobotState::at_rest(
+                0.0,
+                p + Vector3::new(
                     rng.random_range(-0.01..0.01),
                     rng.random_range(-0.01..0.01),
                     rng.random_range(-0.01..0.01),
                 ),
-                R_WB: UnitQuaternion::from_euler_angles(
+                UnitQuaternion::from_euler_angles(
                     rng.random_range(-0.02..0.02),
                     rng.random_range(-0.02..0.02),
                     0.0,
                 ),
-                v_WB: Vector3::new(rng.random_range(-0.05..0.05), 0.0, 0.0),
-                w_WB: Vector3::zeros(),
-                q: q + SVector::<f64, 12>::from_fn(|_, _| rng.random_range(-0.02..0.02)),
-                qd: SVector::zeros(),
+                q + SVector::<f64, 12>::from_fn(|_, _| rng.random_range(-0.02..0.02)),
+            );
+            state.v_WB = Vector3::new(rng.random_range(-0.05..0.05), 0.0, 0.0);
+            ControllerInput {
+                state,
                 trunk: TrunkTarget::hold(p, UnitQuaternion::identity()),
                 legs: [LegCommand::Stance(cone); 4],
             }
@@ -169,5 +172,79 @@ fn bench_tick(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_socp, bench_tick);
+/// Seeded probe-cap problems: 3 stance feet (4-foot instances with one foot lifted), the
+/// weight as the wrench, a probe at the lifted foot with a random normal, slide
+/// direction and ratio.
+#[allow(clippy::type_complexity)]
+fn probe_problems(
+    count: usize,
+) -> Vec<(
+    common::Instance,
+    Vector3<f64>,
+    Vector3<f64>,
+    Vector3<f64>,
+    f64,
+)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    (0..count)
+        .map(|_| {
+            let params: [common::FootParams; 4] = std::array::from_fn(|_| {
+                (
+                    rng.random_range(0.0..0.4),
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                    rng.random_range(0.3..1.0),
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                )
+            });
+            let probe = rng.random_range(0..4);
+            let mut inst = common::instance(&params, Some(probe), 0.0);
+            inst.p_WCom = Vector3::new(
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+                0.0,
+            );
+            let n = common::tilted_normal(
+                rng.random_range(0.0..0.4),
+                rng.random_range(0.0..std::f64::consts::TAU),
+            );
+            let frame = haptic_foothold::estimation::surface_frame(&Unit::new_normalize(n));
+            let phi: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+            let t = (frame.matrix().column(0) * phi.cos() + frame.matrix().column(1) * phi.sin())
+                .into_owned();
+            let p = common::nominal_foot(haptic_foothold::wbc::Leg::ALL[probe]);
+            (inst, p, n, t, rng.random_range(0.2..1.0))
+        })
+        .collect()
+}
+
+fn bench_probe_cap(c: &mut Criterion) {
+    let probs = probe_problems(64);
+    let mut solver = ProbeCapSolver::new(StanceForceSettings::default()).unwrap();
+    let weight = Vector6::new(0.0, 0.0, 343.0, 0.0, 0.0, 0.0);
+    let mut group = c.benchmark_group("probe_cap");
+    let mut k = 0;
+    group.bench_function("one_direction", |b| {
+        b.iter(|| {
+            let (inst, p, n, t, ratio) = &probs[k % probs.len()];
+            k += 1;
+            let pb = ProbeCapProblem {
+                contacts: inst.contacts,
+                p_WCom: inst.p_WCom,
+                wrench_des: weight,
+                p_W: *p,
+                normal_W: Unit::new_unchecked(*n),
+                slide_dir_W: Unit::new_unchecked(*t),
+                ratio: *ratio,
+                max_normal_force_n: 300.0,
+                other_external: &[],
+            };
+            black_box(solver.max_normal_force(black_box(&pb)).ok())
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_socp, bench_tick, bench_probe_cap);
 criterion_main!(benches);

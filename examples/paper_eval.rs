@@ -4,7 +4,8 @@
 //! simulator's default sensor noise on and off. Prints the paper's figures beside ours,
 //! writes the tables as JSON and SVG figures like the paper's.
 //!
-//! `cargo run --release --example paper_eval -- --json out.json`
+//! `cargo run --release --example paper_eval -- --json out.json`; `--robot PATH` runs another
+//! robot (a robot file), carried over to its scale; the default is the crate's own robot.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -14,10 +15,10 @@ use haptic_foothold::estimation::{
     FootholdEstimate, FrictionEstimator, FrictionStrategy, NormalCriterion, PlaneFitSettings,
     fit_plane,
 };
+use haptic_foothold::locomotion::RobotFile;
 use haptic_foothold::sim::{
     ExplorationResult, ProbeSite, TrialSettings, TrialSpec, run_trials, sim_explorer_settings,
 };
-use haptic_foothold::wbc::RobotModel;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use nalgebra::Vector3;
 use plotters::prelude::*;
@@ -44,6 +45,11 @@ struct Args {
     /// Only the runs with sensor noise on (halves the time).
     #[arg(long)]
     noise_only: bool,
+    /// The robot file (TOML: URDF path, base link, legs, optional gait overrides).
+    /// Default: the crate's own robot as tuned (assets/quadruped.toml's URDF, standing as
+    /// the trials were tuned).
+    #[arg(long)]
+    robot: Option<PathBuf>,
 }
 
 #[derive(Serialize, Clone)]
@@ -125,8 +131,20 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     if args.trials == 0 {
         return Err("--trials must be at least 1".into());
     }
-    let model = RobotModel::quadruped()?;
-    let base = TrialSettings::default();
+    let mut base = TrialSettings::default();
+    let model = match &args.robot {
+        Some(path) => {
+            let robot = RobotFile::load(path)?;
+            base.robot_gait = Some(robot.gait.clone());
+            println!(
+                "robot {}: {:.2} kg",
+                path.display(),
+                robot.model()?.total_mass()
+            );
+            robot.model()?
+        }
+        None => RobotFile::load(RobotFile::quadruped_default_path())?.model()?,
+    };
     let calibrated = sim_explorer_settings().normal_criterion;
     let paper = NormalCriterion::paper();
     let bisection = sim_explorer_settings().friction;

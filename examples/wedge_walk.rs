@@ -4,15 +4,17 @@
 //! `cargo run --release --example wedge_walk` walks a seeded field about 3 m long and
 //! prints one line per foothold and a summary. `--fixed-cone 0.7` runs the open-source
 //! controllers' configuration (flat-ground normal, one fixed mu, no exploration) on the
-//! same terrain. The exit code is non-zero if the robot falls.
+//! same terrain. `--robot assets/compact.toml` walks another robot (a robot file: URDF,
+//! base link, legs, optional gait overrides); the default is the crate's own robot,
+//! `assets/quadruped.toml`. The exit code is non-zero if the robot falls.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
+use haptic_foothold::locomotion::{FootholdDecision, RobotFile};
 use haptic_foothold::sim::terrain::{Terrain, TerrainSettings};
-use haptic_foothold::sim::{FootholdRecord, WalkReport, WalkSettings, walk};
-use haptic_foothold::wbc::RobotModel;
+use haptic_foothold::sim::{WalkFoothold, WalkReport, WalkSettings, walk};
 use plotters::prelude::*;
 use serde::Serialize;
 
@@ -20,6 +22,10 @@ use serde::Serialize;
 #[derive(Parser, Debug)]
 #[command(about = "Walk a quadruped over unknown random wedges, exploring each foothold")]
 struct Args {
+    /// The robot file (TOML: URDF path, base link, legs, optional gait overrides).
+    /// Default: the crate's own robot, assets/quadruped.toml.
+    #[arg(long)]
+    robot: Option<PathBuf>,
     /// Seed of the terrain (and of the sensor noise, unless the config sets it).
     #[arg(long)]
     seed: Option<u64>,
@@ -47,7 +53,7 @@ struct Args {
 #[derive(Serialize)]
 struct JsonFoothold<'a> {
     leg: &'a str,
-    decision: &'a str,
+    decision: FootholdDecision,
     reason: Option<String>,
     normal_err_sq: f64,
     mu_true: f64,
@@ -60,6 +66,7 @@ struct JsonFoothold<'a> {
 
 #[derive(Serialize)]
 struct JsonReport<'a> {
+    robot: String,
     seed: u64,
     fell: bool,
     reached_goal: bool,
@@ -113,13 +120,13 @@ fn settings(args: &Args) -> Result<WalkSettings, Box<dyn std::error::Error>> {
     Ok(s)
 }
 
-fn line(r: &FootholdRecord) -> String {
+fn line(r: &WalkFoothold) -> String {
     let reason = r.reason.map(|x| format!(" {x:?}")).unwrap_or_default();
     format!(
         "{:>7.2} s  {}  {:<8} at ({:5.2}, {:5.2})  n* ({:+.3}, {:+.3}, {:.3}) n ({:+.3}, {:+.3}, {:.3})  mu* {:.2} mu {:.3}  touches {:2} slides {:2}{}",
         r.time_s,
         r.leg.short_name(),
-        r.decision,
+        format!("{:?}", r.decision),
         r.position_W.x,
         r.position_W.y,
         r.normal_true_W.x,
@@ -142,7 +149,24 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         return Ok(false);
     }
     let s = settings(args)?;
-    let model = RobotModel::quadruped()?;
+    let robot_path = args
+        .robot
+        .clone()
+        .unwrap_or_else(RobotFile::quadruped_default_path);
+    let robot = RobotFile::load(&robot_path)?;
+    let model = robot.model()?;
+    let resolved = s
+        .resolve(&model, &robot.gait)
+        .map_err(|e| format!("invalid settings for {}: {e}", robot_path.display()))?;
+    println!(
+        "Robot {}: {:.2} kg, body height {:.3} m, stride {:.3} m, stance {:.3} x {:.3} m",
+        robot_path.display(),
+        model.total_mass(),
+        resolved.gait.body_height_m,
+        resolved.gait.stride_m,
+        resolved.gait.nominal_feet_B[0][0] - resolved.gait.nominal_feet_B[2][0],
+        resolved.gait.nominal_feet_B[0][1] - resolved.gait.nominal_feet_B[1][1],
+    );
     println!(
         "Wedge walk: seed {}, {:.1} m, {} (inclination {:?} rad, mu {:?}, tiles {} m)",
         s.terrain.seed,
@@ -156,7 +180,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         s.terrain.tile_size_m
     );
     let wall = std::time::Instant::now();
-    let report = walk(&model, &s, &mut |r| println!("{}", line(r)))?;
+    let report = walk(&model, &robot.gait, &s, &mut |r| println!("{}", line(r)))?;
     let wall_s = wall.elapsed().as_secs_f64();
     summary(&report, wall_s);
     if let Some(path) = &args.json {
@@ -165,7 +189,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             .iter()
             .map(|r| JsonFoothold {
                 leg: r.leg.short_name(),
-                decision: &r.decision,
+                decision: r.decision,
                 reason: r.reason.map(|x| format!("{x:?}")),
                 normal_err_sq: r.normal_err_sq,
                 mu_true: r.mu_true,
@@ -177,6 +201,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             })
             .collect();
         let json = JsonReport {
+            robot: robot_path.display().to_string(),
             seed: report.seed,
             fell: report.fell,
             reached_goal: report.reached_goal,
@@ -199,19 +224,25 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
 }
 
 fn summary(r: &WalkReport, wall_s: f64) {
-    let count = |d: &str| r.footholds.iter().filter(|f| f.decision == d).count();
+    let count = |d: FootholdDecision| r.footholds.iter().filter(|f| f.decision == d).count();
+    let over = r
+        .footholds
+        .iter()
+        .filter(|f| f.is_stance() && f.decision != FootholdDecision::Fixed && f.mu_est > f.mu_true)
+        .count();
     println!(
-        "\nsummary: {} — distance {:.2} m, simulated {:.1} s, wall {:.1} s, footholds {} (accepted {}, low margin {}, reused {}, rejected {}, fixed {}), max stance-foot slip {:.3} mm, falls {}",
+        "\nsummary: {} — distance {:.2} m, simulated {:.1} s, wall {:.1} s, footholds {} (accepted {}, low margin {}, reused {}, rejected {}, fixed {}), stance footholds with mu above mu* {}, max stance-foot slip {:.3} mm, falls {}",
         r.stop_reason,
         r.distance_m,
         r.sim_time_s,
         wall_s,
         r.footholds.len(),
-        count("accepted"),
-        count("accepted_low_margin"),
-        count("reused"),
-        count("rejected"),
-        count("fixed"),
+        count(FootholdDecision::Accepted),
+        count(FootholdDecision::AcceptedLowMargin),
+        count(FootholdDecision::Reused),
+        count(FootholdDecision::Rejected),
+        count(FootholdDecision::Fixed),
+        over,
         r.max_stance_slip_m * 1e3,
         u8::from(r.fell)
     );
@@ -262,12 +293,12 @@ fn top_view(
         )))?;
     }
     for f in &r.footholds {
-        let color = match f.decision.as_str() {
-            "accepted" => RGBColor(0, 160, 0),
-            "accepted_low_margin" => RGBColor(240, 150, 0),
-            "reused" => RGBColor(0, 80, 220),
-            "rejected" | "given_up" => RGBColor(220, 0, 0),
-            _ => RGBColor(90, 90, 90),
+        let color = match f.decision {
+            FootholdDecision::Accepted => RGBColor(0, 160, 0),
+            FootholdDecision::AcceptedLowMargin => RGBColor(240, 150, 0),
+            FootholdDecision::Reused => RGBColor(0, 80, 220),
+            FootholdDecision::Rejected | FootholdDecision::GivenUp => RGBColor(220, 0, 0),
+            FootholdDecision::Fixed => RGBColor(90, 90, 90),
         };
         chart.draw_series(std::iter::once(Circle::new(
             (f.position_W.x, f.position_W.y),

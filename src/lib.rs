@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod estimation;
+pub mod locomotion;
 pub mod planning;
 #[cfg(feature = "sim")]
 pub mod sim;

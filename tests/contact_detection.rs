@@ -153,7 +153,7 @@ fn explorer_step_allocates_nothing() {
         let phase = ex.phase();
         COUNTING.with(|c| c.set(false));
         p = cmd.unwrap().position_W;
-        phases.insert(phase);
+        phases.insert(phase.name());
     }
     assert_eq!(
         ALLOCATIONS.load(Ordering::SeqCst),

@@ -6,8 +6,8 @@
 use haptic_foothold::FrictionCone;
 use haptic_foothold::wbc::model::STANDARD_GRAVITY;
 use haptic_foothold::wbc::{
-    Controller, ControllerInput, ControllerSettings, Leg, LegCommand, RobotModel, SwingCommand,
-    TrunkTarget, WbcError,
+    Controller, ControllerInput, ControllerSettings, Leg, LegCommand, RobotModel, RobotState,
+    SwingCommand, TrunkTarget, WbcError,
 };
 use nalgebra::{Matrix3, SVector, UnitQuaternion, Vector3};
 
@@ -20,12 +20,7 @@ fn standing_q() -> SVector<f64, 12> {
 fn standing_input(cone: FrictionCone) -> ControllerInput {
     let p = Vector3::new(0.0, 0.0, 0.5);
     ControllerInput {
-        p_WB: p,
-        R_WB: UnitQuaternion::identity(),
-        v_WB: Vector3::zeros(),
-        w_WB: Vector3::zeros(),
-        q: standing_q(),
-        qd: SVector::zeros(),
+        state: RobotState::at_rest(0.0, p, UnitQuaternion::identity(), standing_q()),
         trunk: TrunkTarget::hold(p, UnitQuaternion::identity()),
         legs: [LegCommand::Stance(cone); 4],
     }
@@ -77,7 +72,7 @@ fn trunk_pd_adds_restoring_wrench() {
     let mut input = standing_input(FrictionCone::exact(Vector3::z(), 0.8).unwrap());
     input.trunk.p_WB.z += 0.01;
     input.trunk.R_WB = UnitQuaternion::from_euler_angles(0.02, 0.0, 0.0);
-    input.v_WB.x = 0.1;
+    input.state.v_WB.x = 0.1;
     let s = ControllerSettings::default();
     let m = c.model().total_mass();
     let out = c.step(&input).unwrap();
@@ -102,11 +97,11 @@ fn swing_impedance_and_force_only_modes() {
         20.0,
     );
     input.legs[1] = LegCommand::Swing(sc);
-    input.qd[3] = 0.1;
+    input.state.qd[3] = 0.1;
     let out = c.step(&input).unwrap().clone();
     let data = c.data();
     let J = data.foot_jacobian(Leg::RightFront);
-    let v = J * input.qd.fixed_rows::<3>(3);
+    let v = J * input.state.qd.fixed_rows::<3>(3);
     let F = Vector3::new(0.0, 0.0, 500.0 * 0.02) - v * 20.0;
     let expect = J.transpose() * F + data.gravity_torques(Leg::RightFront);
     assert!((out.tau.fixed_rows::<3>(3) - expect).amax() < 1e-12);
@@ -116,7 +111,7 @@ fn swing_impedance_and_force_only_modes() {
     // ground; the reaction enters the stance balance.
     let f_ff = Vector3::new(10.0, 0.0, -40.0);
     input.legs[1] = LegCommand::Swing(SwingCommand::force_only(f_ff, true));
-    input.qd[3] = 0.3; // damping is zero: the rate must not matter
+    input.state.qd[3] = 0.3; // damping is zero: the rate must not matter
     let out = c.step(&input).unwrap().clone();
     let data = c.data();
     let J = data.foot_jacobian(Leg::RightFront);
@@ -220,10 +215,10 @@ fn non_finite_input_is_rejected_without_touching_state() {
     c.step(&input).unwrap();
     let data_before = c.data().clone();
     let mut bad = input;
-    bad.qd[5] = f64::INFINITY;
+    bad.state.qd[5] = f64::INFINITY;
     assert!(matches!(c.step(&bad), Err(WbcError::NonFinite { .. })));
     let mut bad = input;
-    bad.q[0] = f64::NAN;
+    bad.state.q[0] = f64::NAN;
     assert!(matches!(c.step(&bad), Err(WbcError::NonFinite { .. })));
     assert_eq!(c.data(), &data_before);
 }

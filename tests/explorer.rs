@@ -3,8 +3,8 @@
 
 use haptic_foothold::estimation::synthetic::slope_normal;
 use haptic_foothold::estimation::{
-    Classification, EstimationError, ExplorationFailure, Explorer, ExplorerSettings, FootCommand,
-    FootMeasurement, FrictionStrategy, NormalCriterion, Tracking,
+    Classification, EstimationError, ExplorationFailure, Explorer, ExplorerPhase, ExplorerSettings,
+    FootCommand, FootMeasurement, FrictionStrategy, NormalCriterion, Tracking,
 };
 use nalgebra::{Unit, Vector3};
 
@@ -325,7 +325,7 @@ fn slide_force_keeps_the_ratio_under_the_cap() {
                 ex.set_normal_force_cap(30.0).unwrap();
             }
             // A command of the slide itself (not the settle step that starts it).
-            let sliding = ex.phase() == "sliding";
+            let sliding = ex.phase() == ExplorerPhase::Sliding;
             if was_sliding && sliding {
                 let ratio = ex.friction().next_ratio();
                 let en = ex.estimate().normal_W.into_inner();
@@ -370,7 +370,7 @@ fn settings_round_trip_through_serde_and_reject_bad_values() {
 fn lowest_transfer_command(settings: ExplorerSettings, ground: &Ground) -> f64 {
     let mut lowest = f64::INFINITY;
     run_observed(settings, ground, Vector3::zeros(), &mut |ex, cmd| {
-        if ex.phase() == "retracting" {
+        if ex.phase() == ExplorerPhase::Retracting {
             lowest = lowest.min(ground.height(&cmd.position_W));
         }
     });

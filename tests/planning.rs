@@ -1,30 +1,17 @@
 //! Footstep planning: the crawl planner's stability margins and progress, swing
 //! clearance, and the haptic plugin's decisions and memory.
 
-use haptic_foothold::FrictionCone;
-use haptic_foothold::estimation::{
-    Classification, ExplorationFailure, FootholdEstimate, MAX_TOUCHES, synthetic::slope_normal,
-};
+use haptic_foothold::estimation::{Classification, ExplorationFailure, synthetic::slope_normal};
 use haptic_foothold::planning::{
     CRAWL_ORDER, CrawlPlanner, CrawlSettings, Decision, FootstepPlanner, HapticPlugin,
-    HapticPluginSettings, NextStance, PlannerState, PlanningError, RejectReason, SwingTrajectory,
+    HapticPluginSettings, PlanningError, RejectReason, SwingTrajectory,
 };
-use haptic_foothold::wbc::{Leg, StanceContact};
-use nalgebra::{Unit, Vector2, Vector3};
+use haptic_foothold::wbc::Leg;
+use nalgebra::{Vector2, Vector3};
 
-fn standing_state(x: f64) -> PlannerState {
-    let s = CrawlSettings::default();
-    let mut feet = [Vector3::zeros(); 4];
-    for l in Leg::ALL {
-        let n = s.nominal_feet_B[l.index()];
-        feet[l.index()] = Vector3::new(x + n[0], n[1], 0.0);
-    }
-    PlannerState {
-        p_WB: Vector3::new(x, 0.0, 0.5),
-        yaw_rad: 0.0,
-        feet_W: feet,
-    }
-}
+#[path = "fixtures/planning.rs"]
+mod fixtures;
+use fixtures::{a_step, estimate, estimate_at, plugin, stance, standing_state};
 
 /// Signed distance of `p` inside the triangle `a, b, c` (positive inside).
 fn inside_distance(p: &Vector2<f64>, tri: &[Vector2<f64>; 3]) -> f64 {
@@ -126,8 +113,8 @@ fn shifted_footholds_are_distinct_and_bounded() {
     while let Some(s) = planner.shifted(&step, k) {
         assert_eq!(s.leg, step.leg);
         assert_eq!(s.shift, k);
-        // Six directions at one shift distance, then the same six at twice it.
-        let ring = if k <= 6 { 1.0 } else { 2.0 };
+        // Eight directions at one shift distance, then the same eight at twice it.
+        let ring = if k <= 8 { 1.0 } else { 2.0 };
         assert!(
             ((s.foothold_W - step.foothold_W).norm() - ring * planner.settings().shift_m).abs()
                 < 1e-12
@@ -136,7 +123,7 @@ fn shifted_footholds_are_distinct_and_bounded() {
         seen.push(s.foothold_W);
         k += 1;
     }
-    assert_eq!(k, 13);
+    assert_eq!(k, 17);
     assert!(planner.shifted(&step, 0).is_none());
     let plugin = HapticPlugin::new(
         planner,
@@ -173,84 +160,6 @@ fn swing_clears_the_higher_end_and_lands_on_target() {
     assert!((mid.z - 0.20).abs() < 1e-9, "{}", mid.z);
     assert!(SwingTrajectory::new(from, Vector3::new(f64::NAN, 0.0, 0.0), 0.08, 0.5, 0.0).is_err());
     assert!(SwingTrajectory::new(from, to, -0.1, 0.5, 0.0).is_err());
-}
-
-fn estimate_at(
-    centre: Vector2<f64>,
-    normal: Unit<Vector3<f64>>,
-    mu: f64,
-    bound: f64,
-) -> FootholdEstimate {
-    let mut contacts = [Vector3::zeros(); MAX_TOUCHES];
-    for (k, c) in contacts.iter_mut().enumerate().take(6) {
-        let a = std::f64::consts::TAU * k as f64 / 6.0;
-        *c = Vector3::new(centre.x + 0.04 * a.cos(), centre.y + 0.04 * a.sin(), 0.03);
-    }
-    FootholdEstimate {
-        contacts_W: contacts,
-        touches: 6,
-        normal_W: normal,
-        angle_error_bound_rad: bound,
-        normal_probability: 0.95,
-        normal_converged: true,
-        classification: Classification::Planar {
-            rms_residual_m: 5e-4,
-            p_value: 0.5,
-        },
-        mu,
-        mu_confidence: 0.95,
-        mu_converged: true,
-        slides: 8,
-        time_used_s: 2.0,
-        failure: None,
-    }
-}
-
-/// Where the right front foot is judged: a little ahead of its nominal place.
-const RF_AT: [f64; 2] = [0.45, -0.216];
-
-fn estimate(normal: Unit<Vector3<f64>>, mu: f64, bound: f64) -> FootholdEstimate {
-    estimate_at(Vector2::new(RF_AT[0], RF_AT[1]), normal, mu, bound)
-}
-
-/// The other three feet standing at their nominal places on flat ground of `mu` (exact
-/// cones), the 35 kg robot's centre of mass 0.45 m up, the gait's 6 cm margin.
-fn stance(mu: f64) -> NextStance {
-    let s = CrawlSettings::default();
-    let mut feet = [None; 4];
-    for l in [Leg::LeftFront, Leg::LeftHind, Leg::RightHind] {
-        let n = s.nominal_feet_B[l.index()];
-        feet[l.index()] = Some(StanceContact {
-            p_WF: Vector3::new(n[0], n[1], 0.0),
-            cone: FrictionCone::exact(Vector3::z(), mu).unwrap(),
-        });
-    }
-    NextStance {
-        feet,
-        p_WCom: Vector3::new(0.0, 0.0, 0.45),
-        mass_kg: 35.0,
-        com_margin_m: 0.06,
-        foot_radius_m: 0.03,
-    }
-}
-
-fn plugin() -> HapticPlugin<CrawlPlanner> {
-    HapticPlugin::new(
-        CrawlPlanner::new(CrawlSettings::default()).unwrap(),
-        HapticPluginSettings::default(),
-    )
-    .unwrap()
-}
-
-/// A right front step to [`RF_AT`].
-fn a_step(p: &mut HapticPlugin<CrawlPlanner>) -> haptic_foothold::planning::PlannedStep {
-    let mut step = p
-        .next_step(&standing_state(0.0), &Vector3::new(2.0, 0.0, 0.0))
-        .unwrap()
-        .unwrap();
-    step.leg = Leg::RightFront;
-    step.foothold_W = Vector3::new(RF_AT[0], RF_AT[1], 0.0);
-    step
 }
 
 #[test]

@@ -12,7 +12,7 @@
 use haptic_foothold::FrictionCone;
 use haptic_foothold::sim::{SimSettings, SimWorld, StandingSettings, TerrainSettings, TileSpec};
 use haptic_foothold::wbc::{
-    Controller, ControllerSettings, Leg, LegCommand, RobotModel, TrunkTarget,
+    Controller, ControllerInput, ControllerSettings, Leg, LegCommand, RobotModel, TrunkTarget,
 };
 
 struct Standing {
@@ -52,7 +52,11 @@ fn stand(terrain: TerrainSettings, standing: StandingSettings) -> Standing {
     while world.time() < 10.0 - 1e-9 {
         let sensors = world.sense();
         let out = controller
-            .step(&sensors.controller_input(trunk, legs))
+            .step(&ControllerInput {
+                state: sensors,
+                trunk,
+                legs,
+            })
             .unwrap();
         world.apply(&out.tau).unwrap();
         world.step_control_period().unwrap();

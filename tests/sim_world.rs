@@ -9,7 +9,9 @@ use haptic_foothold::sim::{
     PhysicsSettings, RandomWedgeSettings, SimError, SimSettings, SimWorld, StandingSettings,
     TerrainSettings,
 };
-use haptic_foothold::wbc::{Controller, ControllerSettings, LegCommand, RobotModel, TrunkTarget};
+use haptic_foothold::wbc::{
+    Controller, ControllerInput, ControllerSettings, LegCommand, RobotModel, TrunkTarget,
+};
 use nalgebra::{SVector, Vector3};
 
 #[test]
@@ -97,7 +99,13 @@ fn stands_in_the_start_area_of_a_random_wedge_field_at_400_hz() {
     let mut steps = 0;
     for _ in 0..800 {
         let s = world.sense();
-        let out = controller.step(&s.controller_input(trunk, legs)).unwrap();
+        let out = controller
+            .step(&ControllerInput {
+                state: s,
+                trunk,
+                legs,
+            })
+            .unwrap();
         world.apply(&out.tau).unwrap();
         steps += world.step_control_period().unwrap();
     }
@@ -140,7 +148,13 @@ fn slip_is_sliding_of_the_contact_not_rolling() {
     let mut trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
     let mut tick = |world: &mut SimWorld, trunk: &TrunkTarget, legs: &[LegCommand; 4]| {
         let s = world.sense();
-        let out = controller.step(&s.controller_input(*trunk, *legs)).unwrap();
+        let out = controller
+            .step(&ControllerInput {
+                state: s,
+                trunk: *trunk,
+                legs: *legs,
+            })
+            .unwrap();
         world.apply(&out.tau).unwrap();
         world.step_control_period().unwrap();
     };

@@ -7,7 +7,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use haptic_foothold::FrictionCone;
 use haptic_foothold::wbc::{
-    Controller, ControllerInput, ControllerSettings, LegCommand, RobotModel, TrunkTarget,
+    Controller, ControllerInput, ControllerSettings, LegCommand, RobotModel, RobotState,
+    TrunkTarget,
 };
 use nalgebra::{SVector, UnitQuaternion, Vector3};
 
@@ -37,12 +38,7 @@ fn control_tick_allocation_count() {
         0.0, 0.6, -1.2, 0.0, 0.6, -1.2, 0.0, -0.6, 1.2, 0.0, -0.6, 1.2,
     ]);
     let input = ControllerInput {
-        p_WB: p,
-        R_WB: UnitQuaternion::identity(),
-        v_WB: Vector3::zeros(),
-        w_WB: Vector3::zeros(),
-        q,
-        qd: SVector::zeros(),
+        state: RobotState::at_rest(0.0, p, UnitQuaternion::identity(), q),
         trunk: TrunkTarget::hold(p + Vector3::new(0.01, 0.0, 0.0), UnitQuaternion::identity()),
         legs: [LegCommand::Stance(FrictionCone::new(Vector3::z(), 0.6, 0.05).unwrap()); 4],
     };

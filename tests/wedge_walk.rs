@@ -2,19 +2,24 @@
 //! the robot gets across without falling and no stance foot slips more than 1 mm.
 #![cfg(feature = "sim")]
 
-use haptic_foothold::sim::{WalkSettings, walk};
-use haptic_foothold::wbc::RobotModel;
+use haptic_foothold::locomotion::{FootholdDecision, LocomotionError, RobotFile};
+use haptic_foothold::sim::{SimError, WalkSettings, walk};
+
+fn quadruped() -> RobotFile {
+    RobotFile::load(RobotFile::quadruped_default_path()).unwrap()
+}
 
 #[test]
 fn a_short_wedge_field_is_crossed_without_falls_or_stance_slip() {
-    let model = RobotModel::quadruped().unwrap();
+    let robot = quadruped();
+    let model = robot.model().unwrap();
     let settings = WalkSettings {
         length_m: 1.2,
         ..Default::default()
     };
     let mut decisions = Vec::new();
-    let report = walk(&model, &settings, &mut |r| {
-        decisions.push(r.decision.clone())
+    let report = walk(&model, &robot.gait, &settings, &mut |r| {
+        decisions.push(r.decision)
     })
     .unwrap();
     println!(
@@ -34,24 +39,53 @@ fn a_short_wedge_field_is_crossed_without_falls_or_stance_slip() {
         report.max_stance_slip_m
     );
     // It explored: every foothold was explored and judged, or reused.
-    assert!(decisions.iter().any(|d| d == "accepted"));
-    assert!(decisions.iter().all(|d| d != "fixed"));
+    assert!(decisions.contains(&FootholdDecision::Accepted));
+    assert!(!decisions.contains(&FootholdDecision::Fixed));
 }
 
 #[test]
 fn bad_walk_settings_are_rejected() {
-    let model = RobotModel::quadruped().unwrap();
+    let robot = quadruped();
+    let model = robot.model().unwrap();
     let too_long = WalkSettings {
         length_m: 10.0,
         ..Default::default()
     };
-    assert!(walk(&model, &too_long, &mut |_| {}).is_err());
+    assert!(walk(&model, &robot.gait, &too_long, &mut |_| {}).is_err());
     let mut bad = WalkSettings::default();
-    bad.gait.com_margin_m = f64::NAN;
-    assert!(walk(&model, &bad, &mut |_| {}).is_err());
+    bad.gait.com_margin_m = Some(f64::NAN);
+    assert!(walk(&model, &robot.gait, &bad, &mut |_| {}).is_err());
     let fixed = WalkSettings {
         fixed_cone_mu: Some(-1.0),
         ..Default::default()
     };
-    assert!(walk(&model, &fixed, &mut |_| {}).is_err());
+    assert!(walk(&model, &robot.gait, &fixed, &mut |_| {}).is_err());
+}
+
+/// Settings the robot cannot honour are refused before anything moves, naming the key
+/// and the limit (they used to make the robot fall after 1.3 s and 0.3 s).
+#[test]
+fn unhonourable_walk_settings_name_the_key_and_the_limit() {
+    let robot = quadruped();
+    let model = robot.model().unwrap();
+    let mut high = WalkSettings::default();
+    high.gait.body_height_m = Some(1.0);
+    match walk(&model, &robot.gait, &high, &mut |_| {}) {
+        Err(SimError::Locomotion(LocomotionError::Unhonourable { key, limit, .. })) => {
+            assert_eq!(key, "gait.body_height_m");
+            assert!(limit.contains("at most"), "{limit}");
+        }
+        other => panic!("expected an unhonourable body height, got {other:?}"),
+    }
+    let mut weak = WalkSettings::default();
+    let mut controller = haptic_foothold::wbc::ControllerSettings::default();
+    controller.stance.max_normal_force_n = 50.0;
+    weak.controller = Some(controller);
+    match walk(&model, &robot.gait, &weak, &mut |_| {}) {
+        Err(SimError::Locomotion(LocomotionError::Unhonourable { key, limit, .. })) => {
+            assert_eq!(key, "controller.stance.max_normal_force_n");
+            assert!(limit.contains("114"), "{limit}");
+        }
+        other => panic!("expected an unhonourable force bound, got {other:?}"),
+    }
 }

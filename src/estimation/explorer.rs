@@ -281,6 +281,14 @@ impl FootholdEstimate {
         &self.contacts_W[..self.touches]
     }
 
+    /// The centre of the contact points (foot centres at the touches), world, m; `None`
+    /// before the first touch.
+    pub fn contact_centre(&self) -> Option<Vector3<f64>> {
+        (self.touches > 0).then(|| {
+            self.contacts().iter().fold(Vector3::zeros(), |a, c| a + c) / self.touches as f64
+        })
+    }
+
     /// The friction cone of this foothold (normal, `mu`, angle-error bound).
     ///
     /// # Errors
@@ -353,15 +361,52 @@ enum Phase {
 }
 
 impl Phase {
-    fn name(&self) -> &'static str {
+    fn kind(&self) -> ExplorerPhase {
         match self {
-            Phase::Idle => "idle",
-            Phase::Retract { .. } => "retracting",
-            Phase::Approach { .. } => "approaching",
-            Phase::Settle { .. } => "settling",
-            Phase::Slide { .. } => "sliding",
-            Phase::Done => "done",
+            Phase::Idle => ExplorerPhase::Idle,
+            Phase::Retract { .. } => ExplorerPhase::Retracting,
+            Phase::Approach { .. } => ExplorerPhase::Approaching,
+            Phase::Settle { .. } => ExplorerPhase::Settling,
+            Phase::Slide { .. } => ExplorerPhase::Sliding,
+            Phase::Done => ExplorerPhase::Done,
         }
+    }
+}
+
+/// What the explorer is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ExplorerPhase {
+    /// Not started.
+    Idle,
+    /// Lifting off after a touch and moving to the next touch's start.
+    Retracting,
+    /// Descending toward the surface until contact.
+    Approaching,
+    /// Pressing with the preload before a slide.
+    Settling,
+    /// Sliding with the scheduled force ratio.
+    Sliding,
+    /// Finished: the estimate is final.
+    Done,
+}
+
+impl ExplorerPhase {
+    /// Lower-case name: `idle`, `retracting`, `approaching`, `settling`, `sliding`, `done`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            ExplorerPhase::Idle => "idle",
+            ExplorerPhase::Retracting => "retracting",
+            ExplorerPhase::Approaching => "approaching",
+            ExplorerPhase::Settling => "settling",
+            ExplorerPhase::Sliding => "sliding",
+            ExplorerPhase::Done => "done",
+        }
+    }
+}
+
+impl std::fmt::Display for ExplorerPhase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -382,6 +427,7 @@ pub struct Explorer {
     slide_axis_W: Unit<Vector3<f64>>,
     max_normal_force_n: f64,
     last_slide: Option<SlideOutcome>,
+    settle_held: bool,
 }
 
 impl Explorer {
@@ -406,6 +452,7 @@ impl Explorer {
             slide_axis_W: Vector3::x_axis(),
             max_normal_force_n: settings.slide.max_normal_force_n,
             last_slide: None,
+            settle_held: false,
         })
     }
 
@@ -414,10 +461,16 @@ impl Explorer {
         &self.settings
     }
 
-    /// The current phase's name (`"idle"`, `"retracting"`, `"approaching"`, `"settling"`,
-    /// `"sliding"`, `"done"`).
-    pub fn phase(&self) -> &'static str {
-        self.phase.name()
+    /// The current phase.
+    pub fn phase(&self) -> ExplorerPhase {
+        self.phase.kind()
+    }
+
+    /// Holds the foot settling (pressing with the preload) after its settling time while
+    /// `held` is true, so a driver can finish work the next slide needs (the normal-force
+    /// cap) before it starts. [`Explorer::start`] releases it.
+    pub fn hold_settling(&mut self, held: bool) {
+        self.settle_held = held;
     }
 
     /// Whether the exploration has ended ([`Self::estimate`] is final).
@@ -490,6 +543,7 @@ impl Explorer {
         self.last_time_s = f64::NEG_INFINITY;
         self.slide_sign = 1.0;
         self.max_normal_force_n = self.settings.slide.max_normal_force_n;
+        self.settle_held = false;
         self.last_slide = None;
         let angle = self.settings.pattern.initial_angle(0);
         self.begin_transfer(foot_W, angle, time_s);
@@ -578,7 +632,7 @@ impl Explorer {
                 Ok(impedance(start_W - n * depth, -n * speed))
             }
             Phase::Settle { anchor_W, t0 } => {
-                if t - t0 >= self.settings.slide.settle_s {
+                if !self.settle_held && t - t0 >= self.settings.slide.settle_s {
                     let dir = self.slide_direction();
                     self.phase = Phase::Slide {
                         anchor_W: m.position_W,

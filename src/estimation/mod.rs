@@ -23,8 +23,8 @@ pub mod touch;
 pub use cone::{FrictionCone, surface_frame};
 pub use error::EstimationError;
 pub use explorer::{
-    ExplorationFailure, Explorer, ExplorerSettings, FootCommand, FootMeasurement, FootholdEstimate,
-    MotionSettings, SlideOutcome, SlideSettings, Tracking,
+    ExplorationFailure, Explorer, ExplorerPhase, ExplorerSettings, FootCommand, FootMeasurement,
+    FootholdEstimate, MotionSettings, SlideOutcome, SlideSettings, Tracking,
 };
 pub use friction::{
     BisectionFriction, FrictionEstimate, FrictionEstimator, FrictionStrategy, PaperFriction,

@@ -294,18 +294,21 @@ impl FootstepPlanner for CrawlPlanner {
     }
 
     fn shifted(&self, step: &PlannedStep, attempt: u32) -> Option<PlannedStep> {
-        // Back, forward, outward, inward, then the diagonals backward: in the step's
-        // heading frame, so a shift never crosses to the other side of the body.
+        // Back, forward, outward, inward, the diagonals backward, then forward (a foothold
+        // near a tile corner needs a diagonal away from both seams): in the step's heading
+        // frame, so a shift never crosses to the other side of the body.
         const D: f64 = std::f64::consts::FRAC_1_SQRT_2;
-        const DIRS: [[f64; 2]; 6] = [
+        const DIRS: [[f64; 2]; 8] = [
             [-1.0, 0.0],
             [1.0, 0.0],
             [0.0, 1.0],
             [0.0, -1.0],
             [-D, D],
             [-D, -D],
+            [D, D],
+            [D, -D],
         ];
-        // Attempts 1-6 at one shift distance, 7-12 at twice it.
+        // Attempts 1-8 at one shift distance, 9-16 at twice it.
         let k = attempt.checked_sub(1)? as usize;
         let ring = 1.0 + (k / DIRS.len()) as f64;
         let d = if k < 2 * DIRS.len() {

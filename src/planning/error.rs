@@ -25,6 +25,10 @@ pub enum PlanningError {
     /// The stance-force solver of the plugin's stance check could not be set up.
     #[error("stance check: {0}")]
     StanceSolver(#[from] crate::wbc::WbcError),
+    /// [`crate::planning::HapticPlugin::poll`] was called with no judgement pending
+    /// (none begun, or the last one already finished, failed or was discarded).
+    #[error("no stance judgement is pending: begin_judge or begin_recall first")]
+    NoPendingJudgement,
     /// The three stance feet leave no room for the centre of mass with the margin.
     #[error("support triangle leaves {inradius_m} m for the COM, margin {margin_m} m needed")]
     SupportTooSmall {

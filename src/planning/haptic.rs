@@ -1,7 +1,27 @@
 //! The haptic plugin: wraps any [`FootstepPlanner`], explores each planned foothold
 //! before the foot commits to it, attaches its friction cone or rejects it.
+//!
+//! # Bounded work per control tick
+//!
+//! Judging a foothold in the stance it joins solves up to [`MAX_JUDGE_SOLVES`]
+//! exact-wrench SOCPs (3 support triangles × 4 corners of the lateral allowance, about
+//! 1.5 ms in all), more than a 2.5 ms control tick can spend on it. The check is
+//! therefore resumable: [`HapticPlugin::begin_judge`] / [`HapticPlugin::begin_recall`]
+//! validate the input, make the cheap decisions and set up a pending job kept inside the
+//! plugin (no heap allocation), and [`HapticPlugin::poll`] runs at most a given number
+//! of SOCPs of it per call, returning the decision once it is made. The triangles and
+//! corners are evaluated in the same order and with the same early exits as the one-shot
+//! [`HapticPlugin::judge`] / [`HapticPlugin::recall`], which are themselves a `begin_*`
+//! followed by polls without a limit: there is one implementation of the check, and the
+//! decision does not depend on how the work is spread over ticks.
+//!
+//! ```text
+//! plugin.begin_judge(&step, &estimate, &stance)?;   // while the leg settles
+//! // each control tick, within its budget:
+//! if let Some(decision) = plugin.poll(1)? { /* recorded; act on it */ }
+//! ```
 
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::crawl::{FootstepPlanner, PlannedStep, PlannerState, support_point};
@@ -17,7 +37,9 @@ use crate::wbc::{
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HapticPluginSettings {
-    /// Shifted footholds tried after a rejection before the step is given up. Default 8.
+    /// Shifted footholds tried after a rejection before the step is given up. Default 10
+    /// (the crawl planner's eight directions at one shift distance, then back and forward
+    /// at twice it).
     pub max_retries: u32,
     /// A planned foothold this close (horizontally) to an explored one reuses its
     /// estimate, m. Default 0.03.
@@ -43,7 +65,7 @@ pub struct HapticPluginSettings {
 impl Default for HapticPluginSettings {
     fn default() -> Self {
         Self {
-            max_retries: 8,
+            max_retries: 10,
             reuse_radius_m: 0.03,
             max_angle_error_rad: 0.1,
             min_mu_confidence: 0.8,
@@ -234,12 +256,211 @@ impl NextStance {
     }
 }
 
+/// Most exact-wrench SOCPs one judgement needs: 3 support triangles (the judged foothold
+/// with two of the other three feet) × 4 corners of the lateral allowance.
+pub const MAX_JUDGE_SOLVES: u32 = (TRIANGLES.len() * CORNERS.len()) as u32;
+
+/// The support triangles, as pairs of indices into the other feet (in [`Leg::ALL`]
+/// order), in the order they are checked. With two other feet only the first exists.
+const TRIANGLES: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
+
+/// The corners of the lateral allowance (horizontal directions, world), in the order
+/// they are checked.
+const CORNERS: [(f64, f64); 4] = [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)];
+
 /// Outcome of the stance check.
+#[derive(Debug, Clone, Copy)]
 enum StanceVerdict {
     Holds,
-    NoRoom,
     Fails([Leg; 2]),
     Thin { inradius_m: f64, with: [Leg; 2] },
+}
+
+/// The stance check of one foothold, resumable between SOCPs: everything it needs,
+/// copied (no heap), and where it stands (triangle, corner).
+#[derive(Debug, Clone, Copy)]
+struct StanceCheck {
+    /// The judged leg.
+    leg: Leg,
+    /// The foothold's cone (not narrowed), for the decision.
+    cone: FrictionCone,
+    /// The centre of its touches, world, m.
+    centre_W: Vector3<f64>,
+    /// Inclination of the cone's normal from world up, rad.
+    inclination_rad: f64,
+    /// Coefficient available (shrunk or not), before the margin.
+    available_mu: f64,
+    /// The judged foot's contact (world, m) with its narrowed cone.
+    own: StanceContact,
+    /// The other feet with their narrowed cones, in [`Leg::ALL`] order; only the first
+    /// `n_others` entries are feet (the rest are placeholders, never read).
+    others: [(Leg, StanceContact); 3],
+    /// How many other feet (2 or 3).
+    n_others: usize,
+    /// Centre of the judged foot's and the other feet's contacts (horizontal), world, m.
+    centre_xy_W: Vector2<f64>,
+    /// Height of the centre of mass, world, m.
+    com_z_m: f64,
+    /// Margin of the centre of mass inside a triangle, m.
+    com_margin_m: f64,
+    /// Weight, N.
+    weight_N: f64,
+    /// Lateral allowance, N.
+    lateral_N: f64,
+    /// The triangle being checked (index into [`TRIANGLES`]).
+    triangle: usize,
+    /// The next corner of it to solve (index into [`CORNERS`]).
+    corner: usize,
+    /// Centre of mass moved into the current triangle, world, m, once it is reached.
+    p_WCom: Option<Vector3<f64>>,
+}
+
+impl StanceCheck {
+    /// How many support triangles there are.
+    fn triangles(&self) -> usize {
+        if self.n_others >= 3 {
+            TRIANGLES.len()
+        } else {
+            1
+        }
+    }
+
+    /// Upper bound of the SOCPs left.
+    fn solves_left(&self) -> u32 {
+        let left = self
+            .triangles()
+            .saturating_sub(self.triangle)
+            .saturating_mul(CORNERS.len())
+            .saturating_sub(self.corner);
+        u32::try_from(left).unwrap_or(u32::MAX)
+    }
+
+    /// Runs the check on for at most `max_solves` SOCPs; the verdict once it is reached.
+    /// Cheap steps (moving the centre of mass into the next triangle) run whatever the
+    /// budget, so a thin triangle is found without waiting for a solve.
+    fn run(
+        &mut self,
+        solver: &mut StanceForceSolver,
+        max_solves: u32,
+    ) -> Result<Option<StanceVerdict>> {
+        let mut solves = 0u32;
+        loop {
+            if self.triangle >= self.triangles() {
+                return Ok(Some(StanceVerdict::Holds));
+            }
+            // In range: `triangles()` <= 3 and the pairs index the first `n_others` feet.
+            let (i, j) = TRIANGLES[self.triangle];
+            let (la, ca) = self.others[i];
+            let (lb, cb) = self.others[j];
+            let p_WCom = match self.p_WCom {
+                Some(p) => p,
+                None => {
+                    let tri = [self.own.p_WF.xy(), ca.p_WF.xy(), cb.p_WF.xy()];
+                    let com_xy = match support_point(&tri, &self.centre_xy_W, self.com_margin_m) {
+                        Ok(p) => p,
+                        Err(PlanningError::SupportTooSmall { inradius_m, .. }) => {
+                            return Ok(Some(StanceVerdict::Thin {
+                                inradius_m,
+                                with: [la, lb],
+                            }));
+                        }
+                        Err(e) => return Err(e),
+                    };
+                    let p = Vector3::new(com_xy.x, com_xy.y, self.com_z_m);
+                    self.p_WCom = Some(p);
+                    p
+                }
+            };
+            let Some(&(dx, dy)) = CORNERS.get(self.corner) else {
+                // Every corner of this triangle holds: on to the next one.
+                self.triangle += 1;
+                self.corner = 0;
+                self.p_WCom = None;
+                continue;
+            };
+            if solves >= max_solves {
+                return Ok(None);
+            }
+            let mut contacts = [None; 4];
+            contacts[self.leg.index()] = Some(self.own);
+            contacts[la.index()] = Some(ca);
+            contacts[lb.index()] = Some(cb);
+            let wrench_des = nalgebra::Vector6::new(
+                self.lateral_N * dx,
+                self.lateral_N * dy,
+                self.weight_N,
+                0.0,
+                0.0,
+                0.0,
+            );
+            let problem = StanceProblem {
+                contacts,
+                p_WCom,
+                wrench_des,
+                external: &[],
+                tracking: Tracking::Exact,
+            };
+            solves += 1;
+            match solver.solve(&problem) {
+                Ok(_) => self.corner += 1,
+                Err(WbcError::NonFinite { what }) => {
+                    return Err(PlanningError::NonFinite { what });
+                }
+                // Infeasible, or no solution the post-check trusts: not held.
+                Err(_) => return Ok(Some(StanceVerdict::Fails([la, lb]))),
+            }
+        }
+    }
+
+    /// The decision of a verdict.
+    fn decision(&self, verdict: StanceVerdict) -> Decision {
+        match verdict {
+            StanceVerdict::Holds => Decision::Accepted(self.cone),
+            StanceVerdict::Fails(with) => Decision::Rejected(RejectReason::TooSteep {
+                inclination_rad: self.inclination_rad,
+                available_mu: self.available_mu,
+                failed_with: Some(with),
+                cone: self.cone,
+                centre_W: self.centre_W,
+            }),
+            StanceVerdict::Thin { inradius_m, with } => {
+                Decision::Rejected(RejectReason::ThinSupport { inradius_m, with })
+            }
+        }
+    }
+}
+
+/// What is left of a pending judgement.
+// One of these lives in the plugin at a time: boxing the check would allocate per job.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy)]
+enum Work {
+    /// Decided without (or before) any SOCP.
+    Decided(Decision),
+    /// The stance check runs.
+    Check(StanceCheck),
+}
+
+/// What a finished judgement is recorded as.
+#[derive(Debug, Clone, Copy)]
+enum Purpose {
+    /// An explored foothold (touches centred at `centre_W`, world, m): remembered in
+    /// `known` and recorded.
+    Judge { centre_W: Vector3<f64> },
+    /// A recalled one: an acceptance is recorded as [`Decision::Reused`], nothing new is
+    /// remembered.
+    Recall,
+}
+
+/// A judgement begun by [`HapticPlugin::begin_judge`] or [`HapticPlugin::begin_recall`],
+/// with what its record says (the leg, the planned foothold, world, m, and its shift).
+#[derive(Debug, Clone, Copy)]
+struct PendingJudgement {
+    purpose: Purpose,
+    leg: Leg,
+    foothold_W: Vector3<f64>,
+    shift: u32,
+    work: Work,
 }
 
 /// Wraps a [`FootstepPlanner`]: before a foot commits to a planned foothold, the caller
@@ -256,6 +477,7 @@ pub struct HapticPlugin<P> {
     known: Vec<KnownFoothold>,
     records: Vec<DecisionRecord>,
     solver: StanceForceSolver,
+    pending: Option<PendingJudgement>,
 }
 
 impl<P: FootstepPlanner> HapticPlugin<P> {
@@ -276,6 +498,7 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
             known: Vec::new(),
             records: Vec::new(),
             solver,
+            pending: None,
         })
     }
 
@@ -317,46 +540,29 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
     /// [`Decision::Reused`]; one rejected for its own sake (an edge, no ground, too
     /// uncertain) is returned as rejected again. Nothing is explored.
     ///
+    /// This is [`HapticPlugin::begin_recall`] followed by [`HapticPlugin::poll`] until
+    /// the decision is made (up to [`MAX_JUDGE_SOLVES`] SOCPs in one call); a pending
+    /// judgement is discarded.
+    ///
     /// # Errors
     /// [`PlanningError::NonFinite`] / [`PlanningError::OutOfRange`] for a bad `stance`.
     pub fn recall(&mut self, step: &PlannedStep, stance: &NextStance) -> Result<Option<Decision>> {
-        let r2 = self.settings.reuse_radius_m * self.settings.reuse_radius_m;
-        let Some(hit) = self
-            .known
-            .iter()
-            .filter(|k| (k.centre_W.xy() - step.foothold_W.xy()).norm_squared() <= r2)
-            .min_by(|a, b| {
-                let da = (a.centre_W.xy() - step.foothold_W.xy()).norm_squared();
-                let db = (b.centre_W.xy() - step.foothold_W.xy()).norm_squared();
-                da.total_cmp(&db)
-            })
-            .copied()
-        else {
+        if !self.begin_recall(step, stance)? {
             return Ok(None);
-        };
-        let cone = match hit.decision {
-            Decision::Accepted(c) | Decision::Reused(c) => Some(c),
-            Decision::Rejected(RejectReason::TooSteep { cone, .. }) => Some(cone),
-            Decision::Rejected(_) => None,
-        };
-        let decision = match cone {
-            Some(cone) => match self.in_stance(step.leg, &hit.centre_W, cone, stance)? {
-                Decision::Accepted(c) => Decision::Reused(c),
-                other => other,
-            },
-            None => hit.decision,
-        };
-        self.records.push(DecisionRecord {
-            leg: step.leg,
-            foothold_W: step.foothold_W,
-            shift: step.shift,
-            decision,
-        });
-        Ok(Some(decision))
+        }
+        loop {
+            if let Some(decision) = self.poll(u32::MAX)? {
+                return Ok(Some(decision));
+            }
+        }
     }
 
     /// Judges the exploration of `step`'s foothold as part of `stance`, records the
     /// decision and remembers the foothold.
+    ///
+    /// This is [`HapticPlugin::begin_judge`] followed by [`HapticPlugin::poll`] until
+    /// the decision is made (up to [`MAX_JUDGE_SOLVES`] SOCPs in one call); a pending
+    /// judgement is discarded.
     ///
     /// # Errors
     /// [`PlanningError::NonFinite`] for an estimate or stance with non-finite numbers,
@@ -368,6 +574,38 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
         estimate: &FootholdEstimate,
         stance: &NextStance,
     ) -> Result<Decision> {
+        self.begin_judge(step, estimate, stance)?;
+        loop {
+            if let Some(decision) = self.poll(u32::MAX)? {
+                return Ok(decision);
+            }
+        }
+    }
+
+    /// Begins the judgement of the exploration of `step`'s foothold as part of
+    /// `stance`, to be finished by [`HapticPlugin::poll`], which then records it as
+    /// [`HapticPlugin::judge`] does (the decision in [`HapticPlugin::records`], the
+    /// foothold, centred on its touches in world, m, in [`HapticPlugin::known`]).
+    ///
+    /// The cheap part runs here: the input is validated and the estimate itself judged
+    /// (no ground, an edge, too uncertain, no room in its cone once narrowed by the
+    /// friction margin); when that already decides, the job is complete and the next
+    /// poll returns the decision without a solve. Otherwise the stance check is set up:
+    /// at most [`MAX_JUDGE_SOLVES`] SOCPs (see [`HapticPlugin::pending_solves`]).
+    ///
+    /// A judgement still pending (from either `begin_*`) is discarded, unrecorded. No
+    /// heap allocation but, rarely, the growth of the records (reserved here so that the
+    /// poll that finishes the job does not allocate).
+    ///
+    /// # Errors
+    /// Those of [`HapticPlugin::judge`], before any solve. On an error nothing changes:
+    /// a judgement pending before stays pending.
+    pub fn begin_judge(
+        &mut self,
+        step: &PlannedStep,
+        estimate: &FootholdEstimate,
+        stance: &NextStance,
+    ) -> Result<()> {
         finite_vec("foothold", &step.foothold_W)?;
         for c in estimate.contacts() {
             finite_vec("contact", c)?;
@@ -382,21 +620,132 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
         } else {
             step.foothold_W
         };
-        let decision = match self.decide(estimate)? {
-            Decision::Accepted(cone) => self.in_stance(step.leg, &centre, cone, stance)?,
-            other => other,
+        let work = match self.decide(estimate)? {
+            Decision::Accepted(cone) => self.stance_check(step.leg, &centre, cone, stance)?,
+            other => Work::Decided(other),
         };
-        self.known.push(KnownFoothold {
-            centre_W: centre,
-            decision,
-        });
-        self.records.push(DecisionRecord {
+        self.known.reserve(1);
+        self.records.reserve(1);
+        self.pending = Some(PendingJudgement {
+            purpose: Purpose::Judge { centre_W: centre },
             leg: step.leg,
             foothold_W: step.foothold_W,
             shift: step.shift,
+            work,
+        });
+        Ok(())
+    }
+
+    /// Begins the recall of an explored foothold within the reuse radius of `step`'s
+    /// (horizontal distance, m), to be finished by [`HapticPlugin::poll`], which then
+    /// records it as [`HapticPlugin::recall`] does.
+    ///
+    /// Returns `false` when no known foothold is within the radius: no job is started
+    /// and nothing will be recorded (the caller explores). Returns `true` when a job was
+    /// started: the nearest known foothold is judged again in `stance` when it was
+    /// accepted, reused or found too steep before (a stance check of at most
+    /// [`MAX_JUDGE_SOLVES`] SOCPs), or its earlier rejection is returned as it was (a
+    /// complete job, no solve).
+    ///
+    /// Any successful call discards a judgement still pending, unrecorded.
+    ///
+    /// # Errors
+    /// Those of [`HapticPlugin::recall`], before any solve. On an error nothing changes:
+    /// a judgement pending before stays pending.
+    pub fn begin_recall(&mut self, step: &PlannedStep, stance: &NextStance) -> Result<bool> {
+        let r2 = self.settings.reuse_radius_m * self.settings.reuse_radius_m;
+        let Some(hit) = self
+            .known
+            .iter()
+            .filter(|k| (k.centre_W.xy() - step.foothold_W.xy()).norm_squared() <= r2)
+            .min_by(|a, b| {
+                let da = (a.centre_W.xy() - step.foothold_W.xy()).norm_squared();
+                let db = (b.centre_W.xy() - step.foothold_W.xy()).norm_squared();
+                da.total_cmp(&db)
+            })
+            .copied()
+        else {
+            self.pending = None;
+            return Ok(false);
+        };
+        let cone = match hit.decision {
+            Decision::Accepted(c) | Decision::Reused(c) => Some(c),
+            Decision::Rejected(RejectReason::TooSteep { cone, .. }) => Some(cone),
+            Decision::Rejected(_) => None,
+        };
+        let work = match cone {
+            Some(cone) => self.stance_check(step.leg, &hit.centre_W, cone, stance)?,
+            None => Work::Decided(hit.decision),
+        };
+        self.records.reserve(1);
+        self.pending = Some(PendingJudgement {
+            purpose: Purpose::Recall,
+            leg: step.leg,
+            foothold_W: step.foothold_W,
+            shift: step.shift,
+            work,
+        });
+        Ok(true)
+    }
+
+    /// Runs the pending judgement on for at most `max_solves` exact-wrench SOCPs (one
+    /// clarabel solve each, about 0.1 ms). Returns `Some(decision)` when the judgement is
+    /// finished, and only then records it as [`HapticPlugin::judge`] /
+    /// [`HapticPlugin::recall`] do and clears the job; `None` while SOCPs remain (call
+    /// again, e.g. next control tick). The decision is the one the one-shot call makes,
+    /// however the solves are spread. Allocates nothing but what clarabel's solve does.
+    ///
+    /// # Errors
+    /// [`PlanningError::OutOfRange`] naming `max_solves` when it is 0, and
+    /// [`PlanningError::NoPendingJudgement`] without a job: in both cases nothing
+    /// changes. A [`PlanningError::NonFinite`] from the solver (which validated input
+    /// does not produce) discards the job, unrecorded, as the one-shot call records
+    /// nothing on an error.
+    pub fn poll(&mut self, max_solves: u32) -> Result<Option<Decision>> {
+        if max_solves == 0 {
+            return Err(PlanningError::OutOfRange {
+                what: "max_solves",
+                value: 0.0,
+                allowed: "at least 1",
+            });
+        }
+        let Some(mut job) = self.pending.take() else {
+            return Err(PlanningError::NoPendingJudgement);
+        };
+        let decision = match &mut job.work {
+            Work::Decided(decision) => *decision,
+            Work::Check(check) => match check.run(&mut self.solver, max_solves)? {
+                Some(verdict) => match (job.purpose, check.decision(verdict)) {
+                    (Purpose::Recall, Decision::Accepted(cone)) => Decision::Reused(cone),
+                    (_, decision) => decision,
+                },
+                None => {
+                    self.pending = Some(job);
+                    return Ok(None);
+                }
+            },
+        };
+        if let Purpose::Judge { centre_W } = job.purpose {
+            self.known.push(KnownFoothold { centre_W, decision });
+        }
+        self.records.push(DecisionRecord {
+            leg: job.leg,
+            foothold_W: job.foothold_W,
+            shift: job.shift,
             decision,
         });
-        Ok(decision)
+        Ok(Some(decision))
+    }
+
+    /// An upper bound of the SOCPs the pending judgement still needs (0 when the next
+    /// [`HapticPlugin::poll`] finishes it without a solve, at most
+    /// [`MAX_JUDGE_SOLVES`]); `None` without a pending judgement. A thin support
+    /// triangle or a failing corner ends the check early.
+    pub fn pending_solves(&self) -> Option<u32> {
+        self.pending.as_ref().map(|job| match &job.work {
+            Work::Decided(_) => 0,
+            Work::Check(check) => check.solves_left(),
+        })
     }
 
     fn decide(&self, e: &FootholdEstimate) -> Result<Decision> {
@@ -462,59 +811,42 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
         FrictionCone::exact(cone.normal().into_inner(), angle.tan()).ok()
     }
 
-    /// Judges a foothold's cone (its touches centred at `centre_W`) in `stance`:
-    /// accepted when every support triangle it makes with two of the other feet, the
-    /// centre of mass moved into it, holds the weight plus the lateral allowance in each
-    /// horizontal direction with forces inside the narrowed cones (an exact-wrench SOCP
-    /// per corner of the allowance; the feasible set is convex, so the corners cover it).
-    fn in_stance(
-        &mut self,
+    /// Sets up the judgement of a foothold's cone (its touches centred at `centre_W`)
+    /// in `stance`: accepted when every support triangle it makes with two of the other
+    /// feet, the centre of mass moved into it, holds the weight plus the lateral
+    /// allowance in each horizontal direction with forces inside the narrowed cones (an
+    /// exact-wrench SOCP per corner of the allowance; the feasible set is convex, so the
+    /// corners cover it). Decided at once when the cone leaves no room once narrowed.
+    fn stance_check(
+        &self,
         leg: Leg,
         centre_W: &Vector3<f64>,
         cone: FrictionCone,
         stance: &NextStance,
-    ) -> Result<Decision> {
+    ) -> Result<Work> {
         stance.validate()?;
-        let inclination = cone.normal().z.clamp(-1.0, 1.0).acos();
+        let inclination_rad = cone.normal().z.clamp(-1.0, 1.0).acos();
         let available_mu = if self.settings.use_shrunk_cone {
             cone.shrunk_mu().unwrap_or(0.0)
         } else {
             cone.mu()
         };
-        let too_steep = |failed_with| {
-            Decision::Rejected(RejectReason::TooSteep {
-                inclination_rad: inclination,
+        let Some(own) = self.narrowed(&cone) else {
+            return Ok(Work::Decided(Decision::Rejected(RejectReason::TooSteep {
+                inclination_rad,
                 available_mu,
-                failed_with,
+                failed_with: None,
                 cone,
                 centre_W: *centre_W,
-            })
+            })));
         };
-        Ok(match self.stance_verdict(leg, centre_W, &cone, stance)? {
-            StanceVerdict::Holds => Decision::Accepted(cone),
-            StanceVerdict::NoRoom => too_steep(None),
-            StanceVerdict::Fails(with) => too_steep(Some(with)),
-            StanceVerdict::Thin { inradius_m, with } => {
-                Decision::Rejected(RejectReason::ThinSupport { inradius_m, with })
-            }
-        })
-    }
-
-    fn stance_verdict(
-        &mut self,
-        leg: Leg,
-        centre_W: &Vector3<f64>,
-        cone: &FrictionCone,
-        stance: &NextStance,
-    ) -> Result<StanceVerdict> {
-        let Some(own) = self.narrowed(cone) else {
-            return Ok(StanceVerdict::NoRoom);
-        };
-        let own_contact = StanceContact {
+        let own = StanceContact {
             p_WF: centre_W - cone.normal().into_inner() * stance.foot_radius_m,
             cone: own,
         };
-        let mut others: Vec<(Leg, StanceContact)> = Vec::with_capacity(3);
+        // Filled in `Leg::ALL` order; entries past `n_others` are never read.
+        let mut others = [(leg, own); 3];
+        let mut n_others = 0;
         for l in Leg::ALL {
             if l == leg {
                 continue;
@@ -529,68 +861,48 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
                         what: "stance cone",
                     });
                 };
-                others.push((
-                    l,
-                    StanceContact {
-                        p_WF: c.p_WF,
-                        cone: narrowed,
-                    },
-                ));
-            }
-        }
-        if others.len() < 2 {
-            return Err(PlanningError::OutOfRange {
-                what: "stance feet",
-                value: others.len() as f64,
-                allowed: "at least two feet besides the judged one",
-            });
-        }
-        let centre4 = (others.iter().fold(own_contact.p_WF, |a, (_, c)| a + c.p_WF))
-            / (others.len() + 1) as f64;
-        let weight = finite("weight", stance.mass_kg * STANDARD_GRAVITY)?;
-        let lateral = self.settings.lateral_force_fraction * weight;
-        for i in 0..others.len() {
-            for j in (i + 1)..others.len() {
-                let (la, ca) = others[i];
-                let (lb, cb) = others[j];
-                let tri = [own_contact.p_WF.xy(), ca.p_WF.xy(), cb.p_WF.xy()];
-                let com_xy = match support_point(&tri, &centre4.xy(), stance.com_margin_m) {
-                    Ok(p) => p,
-                    Err(PlanningError::SupportTooSmall { inradius_m, .. }) => {
-                        return Ok(StanceVerdict::Thin {
-                            inradius_m,
-                            with: [la, lb],
-                        });
-                    }
-                    Err(e) => return Err(e),
-                };
-                let mut contacts = [None; 4];
-                contacts[leg.index()] = Some(own_contact);
-                contacts[la.index()] = Some(ca);
-                contacts[lb.index()] = Some(cb);
-                let p_WCom = Vector3::new(com_xy.x, com_xy.y, stance.p_WCom.z);
-                for (dx, dy) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
-                    let wrench_des =
-                        nalgebra::Vector6::new(lateral * dx, lateral * dy, weight, 0.0, 0.0, 0.0);
-                    let problem = StanceProblem {
-                        contacts,
-                        p_WCom,
-                        wrench_des,
-                        external: &[],
-                        tracking: Tracking::Exact,
-                    };
-                    match self.solver.solve(&problem) {
-                        Ok(_) => {}
-                        Err(WbcError::NonFinite { what }) => {
-                            return Err(PlanningError::NonFinite { what });
-                        }
-                        // Infeasible, or no solution the post-check trusts: not held.
-                        Err(_) => return Ok(StanceVerdict::Fails([la, lb])),
-                    }
+                if let Some(slot) = others.get_mut(n_others) {
+                    *slot = (
+                        l,
+                        StanceContact {
+                            p_WF: c.p_WF,
+                            cone: narrowed,
+                        },
+                    );
+                    n_others += 1;
                 }
             }
         }
-        Ok(StanceVerdict::Holds)
+        if n_others < 2 {
+            return Err(PlanningError::OutOfRange {
+                what: "stance feet",
+                value: n_others as f64,
+                allowed: "at least two feet besides the judged one",
+            });
+        }
+        let centre4 = others[..n_others]
+            .iter()
+            .fold(own.p_WF, |a, (_, c)| a + c.p_WF)
+            / (n_others + 1) as f64;
+        let weight_N = finite("weight", stance.mass_kg * STANDARD_GRAVITY)?;
+        Ok(Work::Check(StanceCheck {
+            leg,
+            cone,
+            centre_W: *centre_W,
+            inclination_rad,
+            available_mu,
+            own,
+            others,
+            n_others,
+            centre_xy_W: centre4.xy(),
+            com_z_m: stance.p_WCom.z,
+            com_margin_m: stance.com_margin_m,
+            weight_N,
+            lateral_N: self.settings.lateral_force_fraction * weight_N,
+            triangle: 0,
+            corner: 0,
+            p_WCom: None,
+        }))
     }
 
     /// A shifted alternative for a rejected `step` (`attempt` = 1, 2, … up to

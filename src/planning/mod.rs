@@ -13,7 +13,7 @@ pub use crawl::{
 };
 pub use error::PlanningError;
 pub use haptic::{
-    Decision, DecisionRecord, HapticPlugin, HapticPluginSettings, KnownFoothold, NextStance,
-    RejectReason,
+    Decision, DecisionRecord, HapticPlugin, HapticPluginSettings, KnownFoothold, MAX_JUDGE_SOLVES,
+    NextStance, RejectReason,
 };
 pub use swing::SwingTrajectory;

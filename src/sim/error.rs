@@ -70,6 +70,9 @@ pub enum SimError {
     /// An error of the footstep planning.
     #[error(transparent)]
     Planning(#[from] PlanningError),
+    /// From the locomotion layer.
+    #[error(transparent)]
+    Locomotion(#[from] crate::locomotion::LocomotionError),
 }
 
 crate::validate::from_invalid!(SimError);

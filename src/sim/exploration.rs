@@ -1,326 +1,29 @@
-//! Haptic exploration in the simulator: the robot stands on three legs under the SOCP
-//! controller while the fourth runs the [`Explorer`] around a planned foothold.
+//! Haptic exploration trials in the simulator: the robot stands on three legs under the
+//! SOCP controller while the fourth runs the locomotion layer's [`ProbeDriver`] around a
+//! planned foothold on a probe tile.
 //!
-//! The explorer sees only what a robot without foot sensors has: the foot position and
-//! velocity from the noisy joint encoders and trunk state through the model's
-//! kinematics, and the foot force from the joint-torque residual
-//! `f = -J⁻ᵀ (tau_commanded - tau_gravity)`. The probing foot's force enters the stance
-//! SOCP as a known external force, and before every slide the scheduled normal force is
-//! capped so that the three stance forces stay inside their cones under gravity (an
-//! exact-wrench SOCP must be feasible at the cap, with a safety factor).
-//!
-//! [`ProbeDriver`] is the per-tick logic (used by the paper evaluation and the wedge
-//! walk); [`run_exploration_trial`] builds a world with one probe tile, stands the robot,
-//! shifts its centre of mass, swings the probing foot above the foothold, explores it and
-//! reports an [`ExplorationResult`].
+//! [`run_exploration_trial`] is a scripted driver loop (sense, step, apply, step the
+//! world): it stands the robot, shifts its centre of mass, swings the probing foot above
+//! the foothold, explores it with the driver (whose explorer sees only proprioception and
+//! whose slides are capped by the stance) and reports an [`ExplorationResult`] with the
+//! ground truth beside the estimate.
 
-use nalgebra::{Matrix3, Vector3, Vector6};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
-use super::sensors::{SensorNoiseSettings, Sensors};
+use super::sensors::SensorNoiseSettings;
 use super::stand::StandingSettings;
 use super::terrain::{TerrainSettings, TileSpec};
 use super::world::{PhysicsSettings, SimSettings, SimWorld};
-use crate::estimation::{
-    Explorer, ExplorerSettings, FootCommand, FootMeasurement, FootholdEstimate, FrictionCone,
-    SlideOutcome, Tracking,
-};
+use crate::estimation::{ExplorerSettings, FootholdEstimate, FrictionCone, SlideOutcome};
+use crate::locomotion::settings::{scale_controller, scale_explorer, scale_probe};
+use crate::locomotion::{GaitOverrides, LocomotionSettings, ProbeDriver, ProbeSettings};
 use crate::planning::{SwingTrajectory, support_point};
-use crate::wbc::model::STANDARD_GRAVITY;
 use crate::wbc::{
-    Controller, ControllerOutput, ExternalForce, Leg, LegCommand, RobotData, RobotModel,
-    StanceContact, StanceForceSolver, StanceProblem, SwingCommand, TrunkTarget,
+    Controller, ControllerInput, ControllerOutput, Leg, LegCommand, RobotModel, SwingCommand,
+    TrunkTarget,
 };
-
-/// Settings of a probing leg's driver.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ProbeSettings {
-    /// Swing-foot stiffness while approaching and moving between touches, N/m.
-    /// Default 1500.
-    pub stiffness_npm: f64,
-    /// Swing-foot damping, N·s/m. Default 60.
-    pub damping_nspm: f64,
-    /// The cap on the slides' normal force is this fraction of the largest normal force
-    /// the stance can bear, in (0, 1]. Default 0.6.
-    pub normal_force_safety: f64,
-    /// Resolution of the search for that largest force, N. Default 5.
-    pub normal_force_step_n: f64,
-}
-
-impl Default for ProbeSettings {
-    fn default() -> Self {
-        Self {
-            stiffness_npm: 1500.0,
-            damping_nspm: 60.0,
-            normal_force_safety: 0.6,
-            normal_force_step_n: 5.0,
-        }
-    }
-}
-
-impl ProbeSettings {
-    /// Checks every field.
-    ///
-    /// # Errors
-    /// [`SimError::OutOfRange`] or [`SimError::NonFinite`] naming the field.
-    pub fn validate(&self) -> Result<()> {
-        in_range(
-            "stiffness_npm",
-            self.stiffness_npm,
-            1.0,
-            1e6,
-            "[1, 1e6] N/m",
-        )?;
-        in_range(
-            "damping_nspm",
-            self.damping_nspm,
-            0.0,
-            1e5,
-            "[0, 1e5] N s/m",
-        )?;
-        in_range(
-            "normal_force_safety",
-            self.normal_force_safety,
-            1e-3,
-            1.0,
-            "(0, 1]",
-        )?;
-        in_range(
-            "normal_force_step_n",
-            self.normal_force_step_n,
-            0.1,
-            100.0,
-            "[0.1, 100] N",
-        )
-    }
-}
-
-/// What the probing leg's driver measured and did in one tick.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ProbeTick {
-    /// The measurement handed to the explorer (world frame).
-    pub measurement: FootMeasurement,
-    /// The explorer's command.
-    pub command: FootCommand,
-    /// The probing leg's command for the controller.
-    pub leg_command: LegCommand,
-}
-
-/// Runs an [`Explorer`] on one leg from proprioceptive signals and turns its commands into
-/// the controller's [`LegCommand`]; caps the slides' normal force from the stance.
-#[derive(Debug)]
-pub struct ProbeDriver {
-    leg: Leg,
-    settings: ProbeSettings,
-    model: RobotModel,
-    data: RobotData,
-    explorer: Explorer,
-    cap_solver: StanceForceSolver,
-    was_settling: bool,
-    slides: u32,
-    min_cap_n: f64,
-}
-
-impl ProbeDriver {
-    /// A driver for `leg` with the explorer's and its own settings; `cap_solver` settings
-    /// are the controller's SOCP settings (so the cap matches what the controller can do).
-    ///
-    /// # Errors
-    /// Validation errors of the settings.
-    pub fn new(
-        leg: Leg,
-        model: &RobotModel,
-        explorer: ExplorerSettings,
-        settings: ProbeSettings,
-        stance: crate::wbc::StanceForceSettings,
-    ) -> Result<Self> {
-        settings.validate()?;
-        Ok(Self {
-            leg,
-            settings,
-            model: model.clone(),
-            data: model.make_data(),
-            explorer: Explorer::new(explorer)?,
-            cap_solver: StanceForceSolver::new(stance)?,
-            was_settling: false,
-            slides: 0,
-            min_cap_n: f64::INFINITY,
-        })
-    }
-
-    /// The explorer.
-    pub fn explorer(&self) -> &Explorer {
-        &self.explorer
-    }
-
-    /// The smallest normal-force cap set so far in this exploration, N (infinite before
-    /// the first slide).
-    pub fn min_normal_force_cap(&self) -> f64 {
-        self.min_cap_n
-    }
-
-    /// Starts exploring around `p_star_W` from the sensed foot position.
-    ///
-    /// # Errors
-    /// Kinematics errors for bad sensor values; the explorer's errors.
-    pub fn start(&mut self, p_star_W: Vector3<f64>, sensors: &Sensors) -> Result<()> {
-        let (p, _, _) = self.foot_state(sensors)?;
-        self.explorer
-            .start(p_star_W, p, Vector3::z(), sensors.time_s)?;
-        self.was_settling = false;
-        self.slides = 0;
-        self.min_cap_n = f64::INFINITY;
-        Ok(())
-    }
-
-    /// Foot position (m), velocity (m/s) and estimated ground reaction force (N) of the
-    /// probing leg, from the sensors alone (see [`proprioceptive_foot_state`]).
-    fn foot_state(&mut self, s: &Sensors) -> Result<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
-        proprioceptive_foot_state(&self.model, &mut self.data, self.leg, s)
-    }
-
-    /// One tick: measures, steps the explorer, caps the normal force before a slide, and
-    /// returns the probing leg's command. `stance` are the other legs' commands (their
-    /// cones), `p_WCom_W` the centre of mass.
-    ///
-    /// # Errors
-    /// Kinematics, explorer and SOCP-setup errors.
-    pub fn tick(&mut self, sensors: &Sensors, stance: &[LegCommand; 4]) -> Result<ProbeTick> {
-        let (p, v, f) = self.foot_state(sensors)?;
-        let measurement = FootMeasurement {
-            time_s: sensors.time_s,
-            position_W: p,
-            velocity_W: v,
-            force_W: f,
-        };
-        let settling = self.explorer.phase() == "settling";
-        if settling && !self.was_settling {
-            let cap = self.normal_force_capacity(stance, &p)?;
-            let cap = (cap * self.settings.normal_force_safety).max(1.0);
-            self.explorer.set_normal_force_cap(cap)?;
-            self.min_cap_n = self.min_cap_n.min(self.explorer.normal_force_cap());
-        }
-        self.was_settling = settling;
-        let command = self.explorer.step(&measurement)?;
-        let k = self.settings.stiffness_npm;
-        let d = self.settings.damping_nspm;
-        let swing = match command.tracking {
-            Tracking::Impedance => SwingCommand {
-                f_ff_W: command.force_W,
-                ..SwingCommand::impedance(command.position_W, command.velocity_W, k, d)
-            },
-            Tracking::ForceOnly => SwingCommand::force_only(command.force_W, true)
-                .touching(self.explorer.estimate().normal_W.into_inner()),
-        };
-        self.slides = self.explorer.estimate().slides;
-        Ok(ProbeTick {
-            measurement,
-            command,
-            leg_command: LegCommand::Swing(swing),
-        })
-    }
-
-    /// The largest normal force (N) the probing foot at `p_W` may press with while the
-    /// stance feet hold the robot against gravity inside their cones, the tangential part
-    /// at the next slide's ratio in either direction of the slide axis.
-    fn normal_force_capacity(
-        &mut self,
-        stance: &[LegCommand; 4],
-        p_W: &Vector3<f64>,
-    ) -> Result<f64> {
-        let mut contacts = [None; 4];
-        for leg in Leg::ALL {
-            if leg == self.leg {
-                continue;
-            }
-            if let LegCommand::Stance(cone) = &stance[leg.index()] {
-                let r = self.model.leg(leg).foot_radius.unwrap_or(0.0);
-                contacts[leg.index()] = Some(StanceContact {
-                    p_WF: self.data.foot_position(leg) - cone.normal().into_inner() * r,
-                    cone: *cone,
-                });
-            }
-        }
-        let n = self.explorer.estimate().normal_W.into_inner();
-        let ratio = self.explorer.friction().next_ratio();
-        let frame = crate::estimation::surface_frame(&self.explorer.estimate().normal_W);
-        let t1 = frame.matrix().column(0).into_owned();
-        let t2 = frame.matrix().column(1).into_owned();
-        let weight = Vector6::new(
-            0.0,
-            0.0,
-            self.model.total_mass() * STANDARD_GRAVITY,
-            0.0,
-            0.0,
-            0.0,
-        );
-        let com = *self.data.com();
-        let step = self.settings.normal_force_step_n;
-        let max = self.explorer.settings().slide.max_normal_force_n;
-        let mut best = 0.0;
-        let mut f_n = step;
-        while f_n <= max + 1e-9 {
-            let mut ok = true;
-            // The reaction on the robot: +n f_n and the tangential reaction of the slide.
-            for t in [t1, -t1, t2, -t2] {
-                let external = [ExternalForce {
-                    p_W: *p_W,
-                    f_W: n * f_n - t * (ratio * f_n),
-                }];
-                let problem = StanceProblem {
-                    contacts,
-                    p_WCom: com,
-                    wrench_des: weight,
-                    external: &external,
-                    tracking: crate::wbc::Tracking::Exact,
-                };
-                if self.cap_solver.solve(&problem).is_err() {
-                    ok = false;
-                    break;
-                }
-            }
-            if !ok {
-                break;
-            }
-            best = f_n;
-            f_n += step;
-        }
-        Ok(best)
-    }
-}
-
-/// A foot's position (m), velocity (m/s) and estimated ground reaction force on it (N),
-/// world frame, from what a robot without foot sensors has: the model's kinematics on
-/// the sensed trunk pose and joint angles, the joint rates, and the joint-torque residual
-/// `f = -J⁻ᵀ (tau_commanded - tau_gravity)` (zero where the leg Jacobian is singular).
-/// Updates `data` to the sensed configuration.
-///
-/// # Errors
-/// Kinematics errors for non-finite sensor values.
-pub fn proprioceptive_foot_state(
-    model: &RobotModel,
-    data: &mut RobotData,
-    leg: Leg,
-    s: &Sensors,
-) -> Result<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
-    model.update(data, &s.p_WB, &s.R_WB, &s.q)?;
-    let li = leg.index();
-    let p = *data.foot_position(leg);
-    let J: Matrix3<f64> = *data.foot_jacobian(leg);
-    let qd = s.qd.fixed_rows::<3>(3 * li).into_owned();
-    let v = s.v_WB + s.w_WB.cross(&(p - s.p_WB)) + J * qd;
-    let residual = s.tau_commanded.fixed_rows::<3>(3 * li).into_owned() - data.gravity_torques(leg);
-    // tau - g = Jᵀ F (F: force the foot applies); the ground's reaction is -F.
-    let f = J
-        .transpose()
-        .lu()
-        .solve(&residual)
-        .map(|applied| -applied)
-        .unwrap_or_else(Vector3::zeros);
-    Ok((p, v, f))
-}
 
 /// The surface under the probed foothold in a trial.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -371,6 +74,12 @@ pub struct TrialSettings {
     pub probe: ProbeSettings,
     /// The controller.
     pub controller: crate::wbc::ControllerSettings,
+    /// The robot file's `[gait]` overrides. `None`: the crate's own robot, standing as
+    /// [`StandingSettings::default`] with the settings above as they are. `Some`: the
+    /// robot stands in its resolved pose ([`LocomotionSettings::resolve`]), and the
+    /// trial's lengths, the explorer, the probe and the controller are carried over to the
+    /// robot's scale (identity for the crate's robot).
+    pub robot_gait: Option<GaitOverrides>,
 }
 
 impl Default for TrialSettings {
@@ -392,6 +101,7 @@ impl Default for TrialSettings {
             explorer: sim_explorer_settings(),
             probe: ProbeSettings::default(),
             controller: crate::wbc::ControllerSettings::default(),
+            robot_gait: None,
         }
     }
 }
@@ -457,8 +167,31 @@ pub fn run_exploration_trial(
     seed: u64,
 ) -> Result<ExplorationResult> {
     let leg = settings.leg;
-    let standing = StandingSettings::default();
-    // Where the probing foot stands: the model's nominal stance at the origin.
+    // The robot's standing pose and scale.
+    let mut s = settings.clone();
+    let standing = match &settings.robot_gait {
+        None => StandingSettings::default(),
+        Some(gait) => {
+            let resolved = LocomotionSettings::default().resolve(model, gait)?;
+            let scale = resolved.scale;
+            let l = scale.length_ratio;
+            s.step_ahead_m *= l;
+            s.probe_tile_m *= l;
+            s.com_margin_m *= scale.inradius_ratio;
+            s.swing_clearance_m *= l;
+            s.start_height_m *= l;
+            s.explorer = scale_explorer(&settings.explorer, &scale);
+            s.probe = scale_probe(&settings.probe, &scale);
+            s.controller = scale_controller(&settings.controller, &scale);
+            StandingSettings {
+                base_height_m: resolved.gait.standing_base_height_m,
+                q_nominal: resolved.gait.standing_q,
+                ..Default::default()
+            }
+        }
+    };
+    let settings = &s;
+    // Where the probing foot stands: the standing pose at the origin.
     let mut data = model.make_data();
     let q0 = nalgebra::SVector::<f64, 12>::from_column_slice(&standing.q_nominal);
     model.update(
@@ -497,9 +230,9 @@ pub fn run_exploration_trial(
     let mut legs = [LegCommand::Stance(stance_cone); 4];
     let mut trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
 
-    // Centre of mass over the incentre of the other three feet.
-    let s0 = world.sense();
-    model.update(&mut data, &s0.p_WB, &s0.R_WB, &s0.q)?;
+    // Centre of mass over the incentre of the other three feet (from the exact standing
+    // configuration).
+    model.update(&mut data, &start.p_WB, &start.R_WB, &start.q)?;
     let mut tri = [nalgebra::Vector2::zeros(); 3];
     for (slot, l) in tri.iter_mut().zip(Leg::ALL.iter().filter(|&&l| l != leg)) {
         *slot = data.foot_position(*l).xy();
@@ -516,15 +249,9 @@ pub fn run_exploration_trial(
     let t_shift0 = world.time();
     let mut held_ticks = 0u32;
     let mut saturated_ticks = 0u32;
-    let mut run = |world: &mut SimWorld,
-                   controller: &mut Controller,
-                   trunk: &TrunkTarget,
-                   legs: &[LegCommand; 4]|
-     -> Result<ControllerOutput> {
-        let sensors = world.sense();
-        let out = controller
-            .step(&sensors.controller_input(*trunk, *legs))?
-            .clone();
+    // One tick of the driver loop: the state is sensed once by the caller, the controller
+    // prepared with it (its kinematics then serve the probe driver too).
+    let mut apply = |world: &mut SimWorld, out: &ControllerOutput| -> Result<()> {
         if out.held_last_command {
             held_ticks += 1;
         }
@@ -533,20 +260,24 @@ pub fn run_exploration_trial(
         }
         world.apply(&out.tau)?;
         world.step_control_period()?;
-        Ok(out)
+        Ok(())
     };
     while world.time() - t_shift0 < settings.com_shift_s + settings.settle_s {
-        let s = ((world.time() - t_shift0) / settings.com_shift_s).clamp(0.0, 1.0);
-        let h = s * s * (3.0 - 2.0 * s);
+        let u = ((world.time() - t_shift0) / settings.com_shift_s).clamp(0.0, 1.0);
+        let h = u * u * (3.0 - 2.0 * u);
         trunk.p_WB = start.p_WB + shift * h;
-        run(&mut world, &mut controller, &trunk, &legs)?;
+        let state = world.sense();
+        let out = controller
+            .step(&ControllerInput { state, trunk, legs })?
+            .clone();
+        apply(&mut world, &out)?;
     }
 
     // Swing the probing foot above the foothold.
     world.reset_record();
-    let s1 = world.sense();
-    model.update(&mut data, &s1.p_WB, &s1.R_WB, &s1.q)?;
-    let foot_now = *data.foot_position(leg);
+    let state = world.sense();
+    controller.prepare(&state)?;
+    let foot_now = *controller.data().foot_position(leg);
     let hover = p_star + Vector3::new(0.0, 0.0, settings.start_height_m);
     let swing = SwingTrajectory::new(
         foot_now,
@@ -554,21 +285,21 @@ pub fn run_exploration_trial(
         settings.swing_clearance_m,
         settings.swing_speed_mps,
         world.time(),
-    )
-    .map_err(|_| SimError::OutOfRange {
-        what: "swing",
-        value: settings.swing_speed_mps,
-        allowed: "a valid swing",
-    })?;
+    )?;
+    let mut next_state = Some(state);
     loop {
-        let (p, v, done) = swing.sample(world.time());
+        let state = next_state.take().unwrap_or_else(|| world.sense());
+        let (p, v, done) = swing.sample(state.time_s);
         legs[leg.index()] = LegCommand::Swing(SwingCommand::impedance(
             p,
             v,
             settings.probe.stiffness_npm,
             settings.probe.damping_nspm,
         ));
-        run(&mut world, &mut controller, &trunk, &legs)?;
+        let out = controller
+            .step(&ControllerInput { state, trunk, legs })?
+            .clone();
+        apply(&mut world, &out)?;
         if done {
             break;
         }
@@ -576,21 +307,28 @@ pub fn run_exploration_trial(
     // A short hold above the foothold.
     let t_hold = world.time();
     while world.time() - t_hold < 0.1 {
-        run(&mut world, &mut controller, &trunk, &legs)?;
+        let state = world.sense();
+        let out = controller
+            .step(&ControllerInput { state, trunk, legs })?
+            .clone();
+        apply(&mut world, &out)?;
     }
 
     // Explore.
     let mut driver = ProbeDriver::new(
         leg,
-        model,
+        model.total_mass(),
         settings.explorer,
         settings.probe.clone(),
         settings.controller.stance.clone(),
     )?;
-    driver.start(p_star, &world.sense())?;
+    let state = world.sense();
+    controller.prepare(&state)?;
+    driver.start(p_star, controller.data(), state.time_s)?;
     let t0 = world.time();
     let mut slides = Vec::new();
     let mut timed_out = false;
+    let mut next_state = Some(state);
     while !driver.explorer().is_done() {
         if world.time() - t0 > settings.max_exploration_s {
             timed_out = true;
@@ -599,18 +337,20 @@ pub fn run_exploration_trial(
         if world.record().fell {
             break;
         }
-        let sensors = world.sense();
+        let state = next_state.take().unwrap_or_else(|| world.sense());
+        controller.prepare(&state)?;
         let before = driver.explorer().estimate().slides;
-        let tick = driver.tick(&sensors, &legs)?;
+        let tick = driver.tick(model, controller.data(), &state, &legs)?;
         if driver.explorer().estimate().slides > before
             && let Some(outcome) = driver.explorer().last_slide()
         {
             slides.push(*outcome);
         }
         legs[leg.index()] = tick.leg_command;
-        run(&mut world, &mut controller, &trunk, &legs)?;
+        let out = controller.command(&trunk, &legs)?.clone();
+        apply(&mut world, &out)?;
     }
-    let estimate = *driver.explorer().estimate();
+    let estimate: FootholdEstimate = *driver.explorer().estimate();
     let normal_true = site_normal(site);
     let stance: Vec<Leg> = Leg::ALL.iter().copied().filter(|&l| l != leg).collect();
     Ok(ExplorationResult {

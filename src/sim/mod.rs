@@ -6,14 +6,18 @@
 //!   as a rapier multibody: free trunk, 12 revolute joints, sphere feet, joint torques as
 //!   equal and opposite link torques — the simulated robot and the controller's model
 //!   agree by construction.
-//! - [`sensors`]: [`Sensors`], what a robot driver gets (joint encoders, trunk pose and
-//!   twist, commanded torques), with a seeded noise model.
+//! - [`sensors`]: the seeded noise model of what a robot driver gets (joint encoders, trunk
+//!   pose and twist, the torques applied): [`SimWorld::sense`] returns a
+//!   [`RobotState`](crate::wbc::RobotState).
 //! - [`world`]: [`SimWorld`], physics at `dt` (default 1 ms) with a 400 Hz control tick
 //!   ([`SimWorld::sense`], [`SimWorld::apply`], [`SimWorld::step_control_period`]), the
 //!   ground truth ([`SimWorld::ground_truth`], evaluation only) and the
 //!   [`EvaluationRecord`] (foot slip, falls, trunk height).
 //! - [`stand`]: a standing configuration on the terrain from the model's kinematics.
 //! - [`probe`]: [`FootProbe`], one pushed sphere foot, the friction test rig.
+//! - [`exploration`]: scripted exploration trials around the layer's probe driver.
+//! - [`walk`]: the wedge walk, a short driver loop around the
+//!   [`HapticCrawl`](crate::locomotion::HapticCrawl).
 //!
 //! rapier speaks glam; the conversions live in one private module (`math`), so
 //! every public type here is nalgebra `f64`. World frame: z up, gravity `(0, 0, -9.81)`,
@@ -32,17 +36,17 @@ pub mod world;
 
 pub use error::SimError;
 pub use exploration::{
-    ExplorationResult, ProbeDriver, ProbeSettings, ProbeSite, ProbeTick, TrialSettings, TrialSpec,
-    run_exploration_trial, run_trials, sim_explorer_settings,
+    ExplorationResult, ProbeSite, TrialSettings, TrialSpec, run_exploration_trial, run_trials,
+    sim_explorer_settings,
 };
 pub use probe::FootProbe;
-pub use robot::{RobotConfiguration, RobotSimSettings, RobotState};
-pub use sensors::{SensorNoiseSettings, Sensors};
+pub use robot::{RobotConfiguration, RobotSimSettings};
+pub use sensors::SensorNoiseSettings;
 pub use stand::{StandingSettings, standing_configuration};
 pub use terrain::{
     RandomWedgeSettings, SlopeSettings, SurfaceSample, Terrain, TerrainSettings, TileId, TileSpec,
 };
-pub use walk::{FootholdRecord, GaitSettings, WalkReport, WalkSettings, walk};
+pub use walk::{WalkFoothold, WalkReport, WalkSettings, walk};
 pub use world::{
     EvaluationRecord, FootContactTruth, GroundTruth, MonitorSettings, PhysicsSettings, SimSettings,
     SimWorld, TraceSample, yaw_rotation,

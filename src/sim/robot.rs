@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
 use super::math::{mat_to_glam, pose_from_glam, pose_to_glam, to_glam};
-use crate::wbc::{Leg, RobotModel};
+use crate::wbc::{Leg, RobotModel, RobotState};
 
 /// Settings of the robot's rapier model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,9 +30,13 @@ pub struct RobotSimSettings {
     /// Radius of a foot sphere when the URDF's foot link has no collision sphere, m.
     /// Default 0.03.
     pub default_foot_radius_m: f64,
-    /// Half extents of a box collider on the trunk (so that a fallen robot lands on its
-    /// trunk rather than through the ground), base frame, m; `None` for no trunk collider.
-    /// Default `[0.265, 0.135, 0.10]` (the box of `assets/quadruped.urdf`).
+    /// The trunk's box collider (so that a fallen robot lands on its trunk rather than
+    /// through the ground).
+    /// - `None` (the default): the URDF's box, [`RobotModel::base_box`] (the first box
+    ///   `<collision>` of the base link or of a link fixed to it), with its centre and axes
+    ///   as the URDF places it; no trunk collider when the URDF has no such box.
+    /// - `Some(h)`: an explicit override, a box of half extents `h` (m) centred on the
+    ///   base frame's origin with the base frame's axes, whatever the URDF says.
     pub trunk_box_half_extents_m: Option<[f64; 3]>,
     /// Whether rapier enforces the URDF's joint position limits. Default true.
     pub joint_limits: bool,
@@ -43,7 +47,7 @@ impl Default for RobotSimSettings {
         Self {
             foot_friction: 10.0,
             default_foot_radius_m: 0.03,
-            trunk_box_half_extents_m: Some([0.265, 0.135, 0.10]),
+            trunk_box_half_extents_m: None,
             joint_limits: true,
         }
     }
@@ -81,23 +85,6 @@ pub struct RobotConfiguration {
     pub R_WB: UnitQuaternion<f64>,
     /// Joint angles, rad, ordered by [`Leg::ALL`] then base to foot.
     pub q: SVector<f64, 12>,
-}
-
-/// The state of the robot: pose, twist, joint angles and rates.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RobotState {
-    /// Base position, world, m.
-    pub p_WB: Vector3<f64>,
-    /// Base orientation.
-    pub R_WB: UnitQuaternion<f64>,
-    /// Linear velocity of the base frame's origin, world, m/s.
-    pub v_WB: Vector3<f64>,
-    /// Angular velocity of the base, world, rad/s.
-    pub w_WB: Vector3<f64>,
-    /// Joint angles, rad.
-    pub q: SVector<f64, 12>,
-    /// Joint rates, rad/s.
-    pub qd: SVector<f64, 12>,
 }
 
 /// The robot's handles in rapier.
@@ -150,10 +137,17 @@ impl SimRobot {
                 ))
                 .build(),
         );
-        if let Some(h) = settings.trunk_box_half_extents_m {
+        // The trunk box in the base frame: the override at B's origin, or the URDF's.
+        let trunk_box = match settings.trunk_box_half_extents_m {
+            Some(h) => Some((h, Isometry3::identity())),
+            None => model.base_box().map(|b| (b.half_extents_m, b.X_BC)),
+        };
+        if let Some((h, X_BC)) = trunk_box {
+            // The root body's frame is B shifted to the base COM.
+            let X_RC = Translation3::from(-p_BCom) * X_BC;
             colliders.insert_with_parent(
                 ColliderBuilder::cuboid(h[0], h[1], h[2])
-                    .translation(to_glam(&(-p_BCom)))
+                    .position(pose_to_glam(&X_RC))
                     .density(0.0)
                     .friction(0.5)
                     .collision_groups(groups)
@@ -317,11 +311,13 @@ impl SimRobot {
         Ok(())
     }
 
-    /// The true state, read from rapier.
+    /// The true state at `time_s` with the torques in effect `tau`, read from rapier.
     pub(crate) fn state(
         &self,
         bodies: &RigidBodySet,
         multibody_joints: &MultibodyJointSet,
+        time_s: f64,
+        tau: &SVector<f64, 12>,
     ) -> Result<RobotState> {
         let root = bodies.get(self.root).ok_or(SimError::RobotBuild {
             reason: "root body missing",
@@ -354,12 +350,14 @@ impl SimRobot {
             }
         }
         Ok(RobotState {
+            time_s,
             p_WB,
             R_WB: X_WB.rotation,
             v_WB,
             w_WB,
             q,
             qd,
+            tau_applied: *tau,
         })
     }
 

@@ -9,8 +9,7 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::error::{Result, in_range};
-use super::robot::RobotState;
-use crate::wbc::{ControllerInput, LegCommand, TrunkTarget};
+use crate::wbc::RobotState;
 
 /// Sensor noise: independent zero-mean Gaussian noise, white per sample, with these
 /// standard deviations. Build with `Default` and change fields; validated by
@@ -112,44 +111,6 @@ impl SensorNoiseSettings {
     }
 }
 
-/// One sample of the robot's sensors, as a robot driver would hand it to its controller.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sensors {
-    /// Simulated time of the sample, s.
-    pub time_s: f64,
-    /// Measured base position, world, m.
-    pub p_WB: Vector3<f64>,
-    /// Measured base orientation.
-    pub R_WB: UnitQuaternion<f64>,
-    /// Measured linear velocity of the base origin, world, m/s.
-    pub v_WB: Vector3<f64>,
-    /// Measured base angular velocity, world, rad/s.
-    pub w_WB: Vector3<f64>,
-    /// Measured joint angles, rad, ordered by [`crate::wbc::Leg::ALL`] then base to foot.
-    pub q: SVector<f64, 12>,
-    /// Measured joint rates, rad/s.
-    pub qd: SVector<f64, 12>,
-    /// The joint torques in effect (the last command, after the actuators' limits), N·m.
-    pub tau_commanded: SVector<f64, 12>,
-}
-
-impl Sensors {
-    /// The controller's input for this sample, with the driver's trunk target and leg
-    /// commands.
-    pub fn controller_input(&self, trunk: TrunkTarget, legs: [LegCommand; 4]) -> ControllerInput {
-        ControllerInput {
-            p_WB: self.p_WB,
-            R_WB: self.R_WB,
-            v_WB: self.v_WB,
-            w_WB: self.w_WB,
-            q: self.q,
-            qd: self.qd,
-            trunk,
-            legs,
-        }
-    }
-}
-
 /// The noise generator: seeded once, advanced by every sample.
 #[derive(Debug, Clone)]
 pub(crate) struct SensorNoise {
@@ -173,22 +134,18 @@ impl SensorNoise {
         Vector3::new(self.gauss(sigma), self.gauss(sigma), self.gauss(sigma))
     }
 
-    /// A noisy sample of the true state.
+    /// A noisy sample of the true state at `time_s` with the torques in effect
+    /// `tau_applied` (those are known exactly: they are the robot's own command).
     pub(crate) fn sample(
         &mut self,
         time_s: f64,
         truth: &RobotState,
-        tau_commanded: &SVector<f64, 12>,
-    ) -> Sensors {
-        let mut s = Sensors {
+        tau_applied: &SVector<f64, 12>,
+    ) -> RobotState {
+        let mut s = RobotState {
             time_s,
-            p_WB: truth.p_WB,
-            R_WB: truth.R_WB,
-            v_WB: truth.v_WB,
-            w_WB: truth.w_WB,
-            q: truth.q,
-            qd: truth.qd,
-            tau_commanded: *tau_commanded,
+            tau_applied: *tau_applied,
+            ..*truth
         };
         if !self.settings.enabled {
             return s;

@@ -9,7 +9,9 @@
 //!
 //! ```no_run
 //! use haptic_foothold::sim::{SimSettings, SimWorld, StandingSettings};
-//! use haptic_foothold::wbc::{Controller, ControllerSettings, LegCommand, RobotModel, TrunkTarget};
+//! use haptic_foothold::wbc::{
+//!     Controller, ControllerInput, ControllerSettings, LegCommand, RobotModel, TrunkTarget,
+//! };
 //! use haptic_foothold::FrictionCone;
 //! # fn main() -> Result<(), haptic_foothold::sim::SimError> {
 //! let model = RobotModel::quadruped()?;
@@ -21,8 +23,8 @@
 //! let cone = FrictionCone::exact(nalgebra::Vector3::z(), 0.7)?;
 //! let legs = [LegCommand::Stance(cone); 4];
 //! while world.time() < 1.0 {
-//!     let sensors = world.sense();                      // noisy, as a robot driver gets them
-//!     let out = controller.step(&sensors.controller_input(trunk, legs))?;
+//!     let state = world.sense();                        // noisy, as a robot driver gets them
+//!     let out = controller.step(&ControllerInput { state, trunk, legs })?;
 //!     world.apply(&out.tau)?;                           // held until the next tick
 //!     world.step_control_period()?;                     // physics steps of one 2.5 ms tick
 //! }
@@ -40,12 +42,12 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, finite_all, in_range};
 use super::math::{from_glam, to_glam};
-use super::robot::{RobotConfiguration, RobotSimSettings, RobotState, SimRobot};
-use super::sensors::{SensorNoise, SensorNoiseSettings, Sensors};
+use super::robot::{RobotConfiguration, RobotSimSettings, SimRobot};
+use super::sensors::{SensorNoise, SensorNoiseSettings};
 use super::stand::{StandingSettings, standing_configuration};
 use super::terrain::{Terrain, TerrainSettings, TileId};
 use crate::wbc::model::STANDARD_GRAVITY;
-use crate::wbc::{Leg, RobotData, RobotModel};
+use crate::wbc::{Leg, RobotData, RobotModel, RobotState};
 
 /// Physics settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -398,7 +400,12 @@ impl SimWorld {
             &mut physics.multibody_joints,
         )?;
         let noise = SensorNoise::new(settings.sensors.clone())?;
-        let state = robot.state(&physics.bodies, &physics.multibody_joints)?;
+        let state = robot.state(
+            &physics.bodies,
+            &physics.multibody_joints,
+            0.0,
+            &SVector::zeros(),
+        )?;
         let mut world = Self {
             physics,
             settings,
@@ -507,7 +514,7 @@ impl SimWorld {
     }
 
     /// A noisy sensor sample of the current state (advances the noise generator).
-    pub fn sense(&mut self) -> Sensors {
+    pub fn sense(&mut self) -> RobotState {
         let t = self.time();
         self.noise.sample(t, &self.truth.state, &self.tau)
     }
@@ -618,9 +625,12 @@ impl SimWorld {
     }
 
     fn refresh_truth(&mut self) -> Result<()> {
-        let state = self
-            .robot
-            .state(&self.physics.bodies, &self.physics.multibody_joints)?;
+        let state = self.robot.state(
+            &self.physics.bodies,
+            &self.physics.multibody_joints,
+            self.time(),
+            &self.tau,
+        )?;
         let p_WF = self.robot.foot_positions(&self.physics.bodies);
         self.model
             .update(&mut self.data, &state.p_WB, &state.R_WB, &state.q)?;

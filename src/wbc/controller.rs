@@ -19,6 +19,7 @@ use super::socp::{
     ExternalForce, StanceContact, StanceForceSettings, StanceForceSolver, StanceForces,
     StanceProblem, Tracking,
 };
+use super::state::RobotState;
 use crate::estimation::FrictionCone;
 
 /// Settings of the controller. Build with `Default` and change fields;
@@ -204,22 +205,12 @@ pub enum LegCommand {
     Swing(SwingCommand),
 }
 
-/// Everything the controller reads in one tick: the robot's state (what a state
-/// estimator and the joint encoders give) and the commands.
+/// Everything the controller reads in one tick: the robot's state (one [`RobotState`]
+/// sample) and the commands.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerInput {
-    /// Base position, world, m.
-    pub p_WB: Vector3<f64>,
-    /// Base orientation.
-    pub R_WB: UnitQuaternion<f64>,
-    /// Base linear velocity, world, m/s.
-    pub v_WB: Vector3<f64>,
-    /// Base angular velocity, world, rad/s.
-    pub w_WB: Vector3<f64>,
-    /// Joint angles, rad.
-    pub q: SVector<f64, 12>,
-    /// Joint rates, rad/s.
-    pub qd: SVector<f64, 12>,
+    /// The robot's measured state this tick.
+    pub state: RobotState,
     /// Trunk target.
     pub trunk: TrunkTarget,
     /// Per leg ([`Leg::index`]): stance or swing.
@@ -263,6 +254,8 @@ pub struct Controller {
     tau_max: SVector<f64, 12>,
     last_good: Option<SVector<f64, 12>>,
     output: ControllerOutput,
+    /// The state of the last [`Controller::prepare`], if any.
+    state: Option<RobotState>,
 }
 
 impl Controller {
@@ -282,6 +275,7 @@ impl Controller {
             settings,
             tau_max,
             last_good: None,
+            state: None,
             output: ControllerOutput {
                 tau: SVector::zeros(),
                 saturated: [false; 12],
@@ -304,6 +298,16 @@ impl Controller {
         &self.data
     }
 
+    /// The state of the last [`Controller::prepare`], if any.
+    pub fn state(&self) -> Option<&RobotState> {
+        self.state.as_ref()
+    }
+
+    /// The output of the last [`Controller::command`].
+    pub fn output(&self) -> &ControllerOutput {
+        &self.output
+    }
+
     /// The settings.
     pub fn settings(&self) -> &ControllerSettings {
         &self.settings
@@ -316,9 +320,9 @@ impl Controller {
 
     /// The desired wrench about the COM from the trunk PD (gravity included), world,
     /// `[N; N·m]`, for the state and target given, using the COM in `self.data()`.
-    fn trunk_wrench(&self, input: &ControllerInput) -> Vector6<f64> {
+    fn trunk_wrench(&self, state: &RobotState, t: &TrunkTarget) -> Vector6<f64> {
         let s = &self.settings;
-        let t = &input.trunk;
+        let input = state;
         let m = self.model.total_mass();
         let e_p = t.p_WB - input.p_WB;
         let e_v = t.v_WB - input.v_WB;
@@ -333,18 +337,51 @@ impl Controller {
         w
     }
 
-    /// One control tick.
+    /// One control tick: [`Controller::prepare`] then [`Controller::command`].
     ///
     /// # Errors
-    /// [`WbcError::NonFinite`] for NaN or infinite input (the controller is then
-    /// unchanged), and the solver's error when it fails before any good command exists.
-    /// A solver failure after a good command is not an error: the output then holds the
-    /// last good torques, with `held_last_command` set and `fault` naming the failure.
+    /// As those two.
     pub fn step(&mut self, input: &ControllerInput) -> Result<&ControllerOutput> {
-        finite_all("base linear velocity", input.v_WB.iter())?;
-        finite_all("base angular velocity", input.w_WB.iter())?;
-        finite_all("joint rates", input.qd.iter())?;
-        let t = &input.trunk;
+        self.prepare(&input.state)?;
+        self.command(&input.trunk, &input.legs)
+    }
+
+    /// Takes this tick's measurement and updates the kinematics from it (once per tick;
+    /// [`Controller::data`] then holds them for every other consumer of the tick).
+    ///
+    /// # Errors
+    /// [`WbcError::NonFinite`] / [`WbcError::OutOfRange`] naming the bad field of the
+    /// state ([`RobotState::validate`]); the controller is then unchanged.
+    pub fn prepare(&mut self, state: &RobotState) -> Result<()> {
+        state.validate()?;
+        self.model
+            .update(&mut self.data, &state.p_WB, &state.R_WB, &state.q)?;
+        self.state = Some(*state);
+        Ok(())
+    }
+
+    /// The joint torques for the trunk target and leg commands, from the state of the
+    /// last [`Controller::prepare`].
+    ///
+    /// # Errors
+    /// [`WbcError::NonFinite`] for NaN or infinite commands (the controller is then
+    /// unchanged), [`WbcError::OutOfRange`] (`state`) when no state was prepared, and the
+    /// solver's error when it fails before any good command exists. A solver failure
+    /// after a good command is not an error: the output then holds the last good torques,
+    /// with `held_last_command` set and `fault` naming the failure.
+    pub fn command(
+        &mut self,
+        trunk: &TrunkTarget,
+        legs: &[LegCommand; 4],
+    ) -> Result<&ControllerOutput> {
+        let Some(state) = self.state else {
+            return Err(WbcError::OutOfRange {
+                what: "state",
+                value: 0.0,
+                allowed: "a state given to Controller::prepare first",
+            });
+        };
+        let t = trunk;
         finite_all(
             "trunk target",
             t.p_WB
@@ -354,7 +391,7 @@ impl Controller {
                 .chain(t.w_WB.iter())
                 .chain(t.wrench_ff.iter()),
         )?;
-        for cmd in &input.legs {
+        for cmd in legs {
             if let LegCommand::Swing(sc) = cmd {
                 finite_all(
                     "swing command",
@@ -368,11 +405,8 @@ impl Controller {
                 )?;
             }
         }
-        // Kinematics (validates the pose and angles before writing anything).
-        self.model
-            .update(&mut self.data, &input.p_WB, &input.R_WB, &input.q)?;
-
-        let wrench_des = self.trunk_wrench(input);
+        let input = &state;
+        let wrench_des = self.trunk_wrench(input, trunk);
         let mut tau = SVector::<f64, 12>::zeros();
         let mut contacts = [None; 4];
         let mut external = [None; 4];
@@ -384,7 +418,7 @@ impl Controller {
         for leg in Leg::ALL {
             let i = leg.index();
             let p_WF = *self.data.foot_position(leg);
-            match &input.legs[i] {
+            match &legs[i] {
                 LegCommand::Stance(cone) => {
                     // A sphere foot touches the ground at `p_F - r n`, not at its centre.
                     let p_WC = p_WF

@@ -7,6 +7,10 @@
 //! - [`socp`]: [`StanceForceSolver`], one clarabel solver set up once: minimise
 //!   `½ ||G f - w||²_W + ½ eps ||f||²` with every stance force in its exact friction cone
 //!   and `f_min <= n·f <= f_max`.
+//! - [`state`]: [`RobotState`], the one measurement per control tick every consumer reads.
+//! - [`probe_cap`]: [`ProbeCapSolver`], the largest normal force a sliding probe foot may
+//!   press with (one slide direction) while the stance feet hold the wrench exactly, as
+//!   one SOCP.
 //! - [`controller`]: [`Controller`], trunk PD to a wrench, SOCP forces to stance torques,
 //!   swing-foot Cartesian impedance, torque limits.
 //!
@@ -17,18 +21,22 @@ pub mod controller;
 mod csc;
 pub mod error;
 pub mod model;
+pub mod probe_cap;
 pub mod socp;
+pub mod state;
 
 pub use controller::{
     Controller, ControllerInput, ControllerOutput, ControllerSettings, LegCommand, SwingCommand,
     TrunkTarget,
 };
 pub use error::WbcError;
-pub use model::{LegDescription, QuadrupedDescription, RobotData, RobotModel};
+pub use model::{BaseCollisionBox, LegDescription, QuadrupedDescription, RobotData, RobotModel};
+pub use probe_cap::{ProbeCapProblem, ProbeCapSolver};
 pub use socp::{
     ConeMode, ExternalForce, FrictionModel, StanceContact, StanceForceSettings, StanceForceSolver,
     StanceForces, StanceProblem, Tracking,
 };
+pub use state::RobotState;
 
 use serde::{Deserialize, Serialize};
 

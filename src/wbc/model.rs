@@ -138,11 +138,24 @@ pub struct LegModel {
     pub foot_radius: Option<f64>,
 }
 
+/// A box collision shape of the base body, from the URDF.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BaseCollisionBox {
+    /// The link that holds the `<collision>` box: the base link or a link fixed to it.
+    pub link: String,
+    /// Half extents along the box's own axes, m (half the URDF `size`).
+    pub half_extents_m: [f64; 3],
+    /// Pose of the box frame C (its centre and axes) in the base frame B: the link's
+    /// pose in B times the collision's `<origin>`.
+    pub X_BC: Isometry3<f64>,
+}
+
 /// Immutable quadruped model, built once from a URDF.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotModel {
     base_link: String,
     base: RigidBodyInertia,
+    base_box: Option<BaseCollisionBox>,
     legs: [LegModel; 4],
     total_mass: f64,
 }
@@ -421,6 +434,7 @@ impl RobotModel {
         };
 
         let base = inertia_of(BodyKey::Base)?;
+        let base_box = base_collision_box(robot, &body_of, &X_RL, base_li)?;
         let mut total_mass = base.mass;
         let mut used_joints = vec![false; robot.joints.len()];
         let mut legs = Vec::with_capacity(4);
@@ -565,9 +579,23 @@ impl RobotModel {
         Ok(Self {
             base_link: description.base_link.clone(),
             base,
+            base_box,
             legs,
             total_mass,
         })
+    }
+
+    /// The first box `<collision>` of the base body (the base link first, then the links
+    /// fixed to it, in URDF order), or `None` when it has no box. Boxes with a zero or
+    /// negative size are skipped.
+    pub fn base_box(&self) -> Option<&BaseCollisionBox> {
+        self.base_box.as_ref()
+    }
+
+    /// Half extents of [`RobotModel::base_box`], m, along the box's own axes (its centre
+    /// and axes in the base frame are [`BaseCollisionBox::X_BC`]).
+    pub fn base_box_half_extents(&self) -> Option<[f64; 3]> {
+        self.base_box.as_ref().map(|b| b.half_extents_m)
     }
 
     /// Total mass of the robot, kg.
@@ -672,6 +700,40 @@ impl RobotModel {
             .copy_from(&data.J_leg[li]);
         J
     }
+}
+
+/// The first usable box collision of the base body (see [`RobotModel::base_box`]).
+fn base_collision_box(
+    robot: &urdf_rs::Robot,
+    body_of: &[BodyKey],
+    X_RL: &[Isometry3<f64>],
+    base_li: usize,
+) -> Result<Option<BaseCollisionBox>> {
+    let X_BR = X_RL[base_li].inverse();
+    let order = std::iter::once(base_li)
+        .chain((0..robot.links.len()).filter(|&li| li != base_li && body_of[li] == BodyKey::Base));
+    for li in order {
+        let link = &robot.links[li];
+        for c in &link.collision {
+            let urdf_rs::Geometry::Box { size } = &c.geometry else {
+                continue;
+            };
+            if !size.0.iter().all(|v| v.is_finite()) || !pose_finite(&c.origin) {
+                return Err(WbcError::NonFiniteUrdf {
+                    element: link.name.clone(),
+                });
+            }
+            if size.0.iter().any(|&v| v <= 0.0) {
+                continue;
+            }
+            return Ok(Some(BaseCollisionBox {
+                link: link.name.clone(),
+                half_extents_m: size.0.map(|v| 0.5 * v),
+                X_BC: X_BR * X_RL[li] * iso_from_pose(&c.origin),
+            }));
+        }
+    }
+    Ok(None)
 }
 
 /// The link's inertial: mass, COM pose in the link frame (translation and rotation

@@ -494,6 +494,29 @@ fn fill_b(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, b:
     }
 }
 
+/// A cone in the solver's terms: normal `n`, tangents `t1`, `t2` (world), coefficient.
+pub(crate) type ConeTerms = (Vector3<f64>, Vector3<f64>, Vector3<f64>, f64);
+
+/// A stance foot's cone in the solver's terms: normal, the tangents of the cone's surface
+/// frame (world), and the coefficient the mode uses (nominal or shrunk).
+pub(crate) fn cone_terms(mode: ConeMode, leg: Leg, c: &StanceContact) -> Result<ConeTerms> {
+    let mu = match mode {
+        ConeMode::Nominal => c.cone.mu(),
+        ConeMode::Shrunk => c.cone.shrunk_mu().map_err(|_| WbcError::ConeTooUncertain {
+            leg,
+            mu: c.cone.mu(),
+            delta_rad: c.cone.angle_error_bound(),
+        })?,
+    };
+    let R = c.cone.frame();
+    Ok((
+        c.cone.normal().into_inner(),
+        R.matrix().column(0).into_owned(),
+        R.matrix().column(1).into_owned(),
+        mu,
+    ))
+}
+
 /// The stance-force SOCP with its clarabel solvers, set up once and reused every tick.
 #[derive(Debug)]
 pub struct StanceForceSolver {
@@ -554,20 +577,10 @@ impl StanceForceSolver {
             let i = leg.index();
             if let Some(c) = &problem.contacts[i] {
                 finite_all("contact position", c.p_WF.iter())?;
-                let mu = match self.settings.cone_mode {
-                    ConeMode::Nominal => c.cone.mu(),
-                    ConeMode::Shrunk => {
-                        c.cone.shrunk_mu().map_err(|_| WbcError::ConeTooUncertain {
-                            leg,
-                            mu: c.cone.mu(),
-                            delta_rad: c.cone.angle_error_bound(),
-                        })?
-                    }
-                };
-                let R = c.cone.frame();
-                v.t1[i] = R.matrix().column(0).into_owned();
-                v.t2[i] = R.matrix().column(1).into_owned();
-                v.n[i] = c.cone.normal().into_inner();
+                let (n, t1, t2, mu) = cone_terms(self.settings.cone_mode, leg, c)?;
+                v.t1[i] = t1;
+                v.t2[i] = t2;
+                v.n[i] = n;
                 v.mu[i] = mu;
                 v.r[i] = c.p_WF - problem.p_WCom;
                 v.stance[i] = true;

@@ -1,0 +1,1040 @@
+//! [`HapticCrawl`]: the haptic crawl as a sans-IO state machine, stepped once per control
+//! tick with one [`RobotState`].
+//!
+//! Each step of the [`CrawlPlanner`] (wrapped by the [`HapticPlugin`]): the centre of mass
+//! moves over the other three feet; the leg swings above the planned foothold; unless an
+//! earlier exploration within the reuse radius is known (recalled and judged again in the
+//! new stance), the [`ProbeDriver`] explores the foothold and the plugin's judge accepts it
+//! with its cone or rejects it; a rejected foothold is shifted, and out of shifts the least
+//! inclined too-steep candidate serves as a fallback, or the walk gives up. An accepted
+//! foothold is stepped onto at the centre of its touches and the landing is detected from
+//! proprioception. With `fixed_cone_mu` every foot lands with a flat-ground cone instead.
+//!
+//! **The layer runs the whole-body controller itself** and returns joint torques (with the
+//! trunk target and leg commands it gave the controller): the probe driver, the landing
+//! detector and the stance checks need the same tick's kinematics the controller computes,
+//! the probing foot's force enters the controller's stance SOCP, and a controller that
+//! holds its last command must be seen by the gait the same tick (a [`Fault`] event). One
+//! kinematics update per tick serves them all.
+//!
+//! No clock of its own (time comes in the state), no I/O, no allocation per tick: events
+//! go into a fixed-capacity queue of the tick's [`TickOutput`]; the judge's SOCPs are spread
+//! over ticks (`judge_solves_per_tick`) and the slide cap's over the settling ticks.
+
+use arrayvec::ArrayVec;
+use nalgebra::{UnitQuaternion, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::error::{LocomotionError, Result};
+use super::probe::{ProbeDriver, proprioceptive_foot_state, stance_contacts};
+use super::settings::ResolvedSettings;
+use crate::estimation::{
+    ContactDetector, ExplorerPhase, FootholdEstimate, FrictionCone, SlideOutcome,
+};
+use crate::planning::{
+    CrawlPlanner, Decision, HapticPlugin, NextStance, PlannedStep, PlannerState, RejectReason,
+    SwingTrajectory, support_point,
+};
+use crate::wbc::{
+    Controller, Leg, LegCommand, RobotData, RobotModel, RobotState, StanceForces, SwingCommand,
+    TrunkTarget, WbcError,
+};
+
+/// Capacity of a tick's event queue (a tick emits at most four).
+pub const MAX_EVENTS_PER_TICK: usize = 8;
+
+/// Most fallback candidates kept per step (one per rejected attempt).
+const MAX_CANDIDATES: usize = 32;
+
+/// How a foothold was decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FootholdDecision {
+    /// Explored and accepted with its cone.
+    Accepted,
+    /// An earlier exploration within the reuse radius, judged again in this stance.
+    Reused,
+    /// Rejected (an edge, too steep, too uncertain, no ground); the foot tries a shift.
+    Rejected,
+    /// Out of shifts: the least inclined too-steep candidate, at the lowest coefficient any
+    /// candidate measured, its shrunk cone holding a vertical force with the plugin's
+    /// friction margin and half its lateral allowance to spare.
+    AcceptedLowMargin,
+    /// Fixed-cone mode: landed with the flat-ground cone.
+    Fixed,
+    /// No acceptable foothold and no fallback: the walk stops.
+    GivenUp,
+}
+
+/// One foothold decision.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FootholdRecord {
+    /// The leg.
+    pub leg: Leg,
+    /// The decision.
+    pub decision: FootholdDecision,
+    /// Why it was rejected, if it was.
+    pub reason: Option<RejectReason>,
+    /// Where the foot ended (a stance: the landed foot centre; otherwise the planned
+    /// foothold), world, m.
+    pub position_W: Vector3<f64>,
+    /// The cone the foot stands on (accepted, reused, fallback, fixed).
+    pub cone: Option<FrictionCone>,
+    /// The exploration's estimate, when the foothold was explored this time.
+    pub estimate: Option<FootholdEstimate>,
+    /// Time of the decision (the measurement's), s.
+    pub time_s: f64,
+}
+
+/// Why the walk stopped.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum StopReason {
+    /// The trunk covered the distance to the goal, or the planner has no more steps.
+    ReachedGoal,
+    /// No acceptable foothold for `leg` after `shifts` shifts, and no fallback.
+    NoFoothold {
+        /// The leg.
+        leg: Leg,
+        /// Shifts tried.
+        shifts: u32,
+    },
+    /// A landing found no ground within the landing depth.
+    NoGround {
+        /// The leg.
+        leg: Leg,
+    },
+    /// Steps in a row without a quarter stride of progress toward the goal.
+    NoProgress {
+        /// Steps made without progress.
+        steps: u32,
+    },
+    /// The planner failed (e.g. the stance left no room for the centre of mass).
+    Planner(crate::planning::PlanningError),
+    /// An error inside the layer; the command is held.
+    Error(LocomotionError),
+    /// [`HapticCrawl::stop`] was called.
+    Requested,
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::ReachedGoal => write!(f, "reached the goal"),
+            StopReason::NoFoothold { leg, shifts } => write!(
+                f,
+                "no acceptable foothold for {} after {shifts} shifts",
+                leg.short_name()
+            ),
+            StopReason::NoGround { leg } => {
+                write!(f, "no ground under a foothold of {}", leg.short_name())
+            }
+            StopReason::NoProgress { steps } => {
+                write!(f, "no progress toward the goal in {steps} steps")
+            }
+            StopReason::Planner(e) => write!(f, "planner: {e}"),
+            StopReason::Error(e) => write!(f, "error: {e}"),
+            StopReason::Requested => write!(f, "stopped on request"),
+        }
+    }
+}
+
+/// A fault the caller should know of; the layer goes on unless it also stops.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Fault {
+    /// The controller's SOCP failed: the torques are the last good command.
+    ControllerHeld(WbcError),
+    /// Joint torques began to be clipped at their limits this tick (joint mask, ordered
+    /// as the joint angles).
+    SaturationBegan([bool; 12]),
+    /// An internal error; the walk stops with [`StopReason::Error`].
+    Internal(LocomotionError),
+}
+
+/// What happened in a tick.
+// Kept by value in the tick's fixed-capacity queue: boxing the foothold record would
+// allocate per decision.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Event {
+    /// A foothold was decided (accepted, reused, rejected, fallback, fixed, given up).
+    FootholdDecided(FootholdRecord),
+    /// A leg's step is done: it stands on its new foothold with this cone.
+    StepDone {
+        /// The leg.
+        leg: Leg,
+        /// Its cone.
+        cone: FrictionCone,
+    },
+    /// A slide of the exploring leg ended.
+    SlideDone {
+        /// The leg.
+        leg: Leg,
+        /// The outcome.
+        outcome: SlideOutcome,
+    },
+    /// The walk stopped; the layer holds its command from now on.
+    Stopped(StopReason),
+    /// A fault.
+    Fault(Fault),
+}
+
+/// The layer's phase, as reported in each tick's output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum PhaseKind {
+    /// Standing still before the first step.
+    Settling,
+    /// Moving the centre of mass over the three feet that will stand.
+    ComShift,
+    /// A leg swings to a foothold.
+    Swinging,
+    /// Judging a known foothold again in the new stance (the leg still stands).
+    Recalling,
+    /// The exploring foot touches around the foothold.
+    Touching,
+    /// The exploring foot settles or slides.
+    Sliding,
+    /// Judging an explored foothold (the foot holds still).
+    Judging,
+    /// The foot descends onto its foothold until contact.
+    Landing,
+    /// Stopped: the command is held.
+    Stopped,
+}
+
+/// What the layer commands in one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickOutput {
+    /// Time of the measurement this answers, s.
+    pub time_s: f64,
+    /// Joint torques to apply until the next tick, N·m (within the torque limits).
+    pub tau: nalgebra::SVector<f64, 12>,
+    /// The trunk target given to the controller.
+    pub trunk: TrunkTarget,
+    /// The leg commands given to the controller.
+    pub legs: [LegCommand; 4],
+    /// The phase after this tick.
+    pub phase: PhaseKind,
+    /// The stance forces of this tick (`None` when the controller held its command).
+    pub forces: Option<StanceForces>,
+    /// True when the controller's SOCP failed and `tau` is the last good command.
+    pub held_last_command: bool,
+    /// Which joints were clipped to their limit.
+    pub saturated: [bool; 12],
+    /// SOCPs solved by the layer this tick besides the controller's (cap or judge).
+    pub extra_solves: u32,
+    /// What happened this tick.
+    pub events: ArrayVec<Event, MAX_EVENTS_PER_TICK>,
+}
+
+/// What a landing is for.
+#[allow(clippy::large_enum_variant)] // by value: the phase lives in the crawl, no heap
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Landing {
+    Fixed(FrictionCone),
+    Reused(FrictionCone),
+    Accepted(FrictionCone, FootholdEstimate),
+    Fallback(FrictionCone),
+}
+
+#[allow(clippy::large_enum_variant)] // by value, as above
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum AfterSwing {
+    Probe(Vector3<f64>),
+    Land(Landing),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    Settle {
+        t0: Option<f64>,
+    },
+    Plan,
+    ComShift {
+        t0: f64,
+        start: Vector3<f64>,
+        goal: Vector3<f64>,
+        r0: UnitQuaternion<f64>,
+        r1: UnitQuaternion<f64>,
+    },
+    Swing {
+        traj: SwingTrajectory,
+        next: AfterSwing,
+    },
+    Recall {
+        hover: Vector3<f64>,
+    },
+    Probe,
+    Judge {
+        estimate: FootholdEstimate,
+    },
+    Land {
+        t0: f64,
+        start: Vector3<f64>,
+        purpose: Landing,
+    },
+    Stopped,
+}
+
+/// The step in progress.
+#[derive(Debug, Clone)]
+struct StepState {
+    step: PlannedStep,
+    current: PlannedStep,
+    attempt: u32,
+    candidates: ArrayVec<(Vector3<f64>, FrictionCone), MAX_CANDIDATES>,
+}
+
+/// The haptic crawl: stepped once per control tick with one [`RobotState`], it returns
+/// the joint torques and the events of the tick.
+#[derive(Debug)]
+pub struct HapticCrawl {
+    model: RobotModel,
+    settings: ResolvedSettings,
+    controller: Controller,
+    plugin: HapticPlugin<CrawlPlanner>,
+    probe: ProbeDriver,
+    detector: ContactDetector,
+    data: RobotData,
+    legs: [LegCommand; 4],
+    trunk: Option<TrunkTarget>,
+    phase: Phase,
+    step: Option<StepState>,
+    goal_W: Vector3<f64>,
+    start_W: Option<Vector3<f64>>,
+    best_progress_m: f64,
+    steps_without_progress: u32,
+    last_time_s: Option<f64>,
+    last_slides: u32,
+    was_saturated: bool,
+    output: TickOutput,
+}
+
+impl HapticCrawl {
+    /// A crawl of `model` with resolved `settings`, standing on four feet whose footholds
+    /// carry `start_cone`, walking toward `goal_W` (world, m; only x-y matter): it stops
+    /// when the trunk has covered the distance from where it stood after settling.
+    ///
+    /// # Errors
+    /// Validation and setup errors of the controller, explorer, planner and plugin.
+    pub fn new(
+        model: &RobotModel,
+        settings: ResolvedSettings,
+        start_cone: FrictionCone,
+        goal_W: Vector3<f64>,
+    ) -> Result<Self> {
+        crate::validate::finite_all::<LocomotionError>("goal_W", goal_W.iter())?;
+        let controller = Controller::new(model.clone(), settings.controller.clone())?;
+        let plugin = HapticPlugin::new(CrawlPlanner::new(settings.planner)?, settings.plugin)?;
+        let probe = ProbeDriver::new(
+            Leg::LeftFront,
+            model.total_mass(),
+            settings.explorer,
+            settings.probe.clone(),
+            settings.controller.stance.clone(),
+        )?;
+        let detector = ContactDetector::new(settings.explorer.detector)?;
+        let legs = [LegCommand::Stance(start_cone); 4];
+        Ok(Self {
+            model: model.clone(),
+            controller,
+            plugin,
+            probe,
+            detector,
+            data: model.make_data(),
+            legs,
+            trunk: None,
+            phase: Phase::Settle { t0: None },
+            step: None,
+            goal_W,
+            start_W: None,
+            best_progress_m: 0.0,
+            steps_without_progress: 0,
+            last_time_s: None,
+            last_slides: 0,
+            was_saturated: false,
+            output: TickOutput {
+                time_s: f64::NAN,
+                tau: nalgebra::SVector::zeros(),
+                trunk: TrunkTarget::hold(Vector3::zeros(), UnitQuaternion::identity()),
+                legs,
+                phase: PhaseKind::Settling,
+                forces: None,
+                held_last_command: false,
+                saturated: [false; 12],
+                extra_solves: 0,
+                events: ArrayVec::new(),
+            },
+            settings,
+        })
+    }
+
+    /// The resolved settings.
+    pub fn settings(&self) -> &ResolvedSettings {
+        &self.settings
+    }
+
+    /// The robot model.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The kinematics of the last tick.
+    pub fn data(&self) -> &RobotData {
+        &self.data
+    }
+
+    /// The haptic plugin (its decision records and known footholds).
+    pub fn plugin(&self) -> &HapticPlugin<CrawlPlanner> {
+        &self.plugin
+    }
+
+    /// The probe driver (its explorer's posterior, for plots).
+    pub fn probe(&self) -> &ProbeDriver {
+        &self.probe
+    }
+
+    /// The output of the last good tick: the command to keep applying after a
+    /// measurement error.
+    pub fn last_output(&self) -> &TickOutput {
+        &self.output
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> PhaseKind {
+        self.phase_kind()
+    }
+
+    /// Whether the walk has stopped.
+    pub fn is_stopped(&self) -> bool {
+        matches!(self.phase, Phase::Stopped)
+    }
+
+    /// Where the trunk was when the walk began (after settling), world, m.
+    pub fn start_position(&self) -> Option<Vector3<f64>> {
+        self.start_W
+    }
+
+    fn phase_kind(&self) -> PhaseKind {
+        match self.phase {
+            Phase::Settle { .. } | Phase::Plan => PhaseKind::Settling,
+            Phase::ComShift { .. } => PhaseKind::ComShift,
+            Phase::Swing { .. } => PhaseKind::Swinging,
+            Phase::Recall { .. } => PhaseKind::Recalling,
+            Phase::Probe => match self.probe.explorer().phase() {
+                ExplorerPhase::Settling | ExplorerPhase::Sliding => PhaseKind::Sliding,
+                _ => PhaseKind::Touching,
+            },
+            Phase::Judge { .. } => PhaseKind::Judging,
+            Phase::Land { .. } => PhaseKind::Landing,
+            Phase::Stopped => PhaseKind::Stopped,
+        }
+    }
+
+    /// One control tick.
+    ///
+    /// # Errors
+    /// [`LocomotionError::InvalidMeasurement`] naming the bad field, or
+    /// [`LocomotionError::TimeNotIncreasing`]: the layer is then unchanged and the caller
+    /// keeps applying [`HapticCrawl::last_output`]. The controller's error when its very
+    /// first solve fails (there is no command to hold yet).
+    pub fn step(&mut self, state: &RobotState) -> Result<&TickOutput> {
+        if let Err(e) = state.validate() {
+            let field = match e {
+                WbcError::NonFinite { what } | WbcError::OutOfRange { what, .. } => what,
+                _ => "state",
+            };
+            let reason = match e {
+                WbcError::OutOfRange { .. } => "not a unit quaternion",
+                _ => "NaN or infinite",
+            };
+            return Err(LocomotionError::InvalidMeasurement { field, reason });
+        }
+        if let Some(prev) = self.last_time_s
+            && state.time_s <= prev
+        {
+            return Err(LocomotionError::TimeNotIncreasing {
+                time_s: state.time_s,
+                previous_s: prev,
+            });
+        }
+        self.controller.prepare(state)?;
+        self.data.clone_from(self.controller.data());
+        self.last_time_s = Some(state.time_s);
+        self.output.events.clear();
+        self.output.extra_solves = 0;
+        if self.trunk.is_none() {
+            self.trunk = Some(TrunkTarget::hold(state.p_WB, state.R_WB));
+        }
+        // Instantaneous transitions (plan -> COM shift, judged -> swing, ...) run in the
+        // same tick; a handful at most.
+        for _ in 0..8 {
+            match self.advance(state) {
+                Ok(true) => continue,
+                Ok(false) => break,
+                Err(e) => {
+                    self.push(Event::Fault(Fault::Internal(e.clone())));
+                    self.stop_with(StopReason::Error(e));
+                    break;
+                }
+            }
+        }
+        let trunk = self
+            .trunk
+            .unwrap_or(TrunkTarget::hold(state.p_WB, state.R_WB));
+        let out = self.controller.command(&trunk, &self.legs)?;
+        let (tau, forces, held, saturated, fault) = (
+            out.tau,
+            out.forces,
+            out.held_last_command,
+            out.saturated,
+            out.fault.clone(),
+        );
+        let any_sat = saturated.iter().any(|&s| s);
+        if held && let Some(e) = fault {
+            self.push(Event::Fault(Fault::ControllerHeld(e)));
+        }
+        if any_sat && !self.was_saturated {
+            self.push(Event::Fault(Fault::SaturationBegan(saturated)));
+        }
+        self.was_saturated = any_sat;
+        self.output.time_s = state.time_s;
+        self.output.tau = tau;
+        self.output.trunk = trunk;
+        self.output.legs = self.legs;
+        self.output.phase = self.phase_kind();
+        self.output.forces = forces;
+        self.output.held_last_command = held;
+        self.output.saturated = saturated;
+        Ok(&self.output)
+    }
+
+    /// Stops the walk: the legs hold where they are and the trunk its target.
+    pub fn stop(&mut self) {
+        if !self.is_stopped() {
+            self.stop_with(StopReason::Requested);
+        }
+    }
+
+    fn push(&mut self, e: Event) {
+        // The queue holds twice the most a tick emits; drop nothing silently: the last
+        // slot is kept for a stop.
+        if self.output.events.try_push(e).is_err()
+            && let Some(last) = self.output.events.last_mut()
+        {
+            *last = Event::Fault(Fault::Internal(LocomotionError::Internal {
+                what: "event queue overflow",
+            }));
+        }
+    }
+
+    fn stop_with(&mut self, reason: StopReason) {
+        for leg in Leg::ALL {
+            if matches!(self.legs[leg.index()], LegCommand::Swing(_)) {
+                self.hold_leg(leg);
+            }
+        }
+        self.phase = Phase::Stopped;
+        self.push(Event::Stopped(reason));
+    }
+
+    fn hold_leg(&mut self, leg: Leg) {
+        let p = *self.data.foot_position(leg);
+        self.legs[leg.index()] = LegCommand::Swing(SwingCommand::impedance(
+            p,
+            Vector3::zeros(),
+            self.settings.gait.swing_stiffness_npm,
+            self.settings.gait.swing_damping_nspm,
+        ));
+    }
+
+    fn feet(&self) -> [Vector3<f64>; 4] {
+        std::array::from_fn(|i| *self.data.foot_position(Leg::ALL[i]))
+    }
+
+    /// Progress of the trunk toward the goal since the start, m, and the distance to cover.
+    fn progress(&self, state: &RobotState) -> (f64, f64) {
+        let Some(start) = self.start_W else {
+            return (0.0, f64::INFINITY);
+        };
+        let to_goal = (self.goal_W - start).xy();
+        let total = to_goal.norm();
+        if total <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let moved = (state.p_WB - start).xy();
+        (moved.dot(&to_goal) / total, total)
+    }
+
+    fn next_stance(&self, leg: Leg) -> NextStance {
+        NextStance {
+            feet: stance_contacts(&self.model, &self.data, &self.legs, Some(leg)),
+            p_WCom: *self.data.com(),
+            mass_kg: self.model.total_mass(),
+            com_margin_m: self.settings.gait.com_margin_m,
+            foot_radius_m: self.model.leg(leg).foot_radius.unwrap_or(0.0),
+        }
+    }
+
+    fn record(&mut self, record: FootholdRecord) {
+        self.push(Event::FootholdDecided(record));
+    }
+
+    fn swing_to(
+        &mut self,
+        leg: Leg,
+        to_W: Vector3<f64>,
+        clearance_m: f64,
+        time_s: f64,
+        next: AfterSwing,
+    ) -> Result<()> {
+        let from = *self.data.foot_position(leg);
+        let traj = SwingTrajectory::new(
+            from,
+            to_W,
+            clearance_m,
+            self.settings.gait.swing_speed_mps,
+            time_s,
+        )?;
+        self.phase = Phase::Swing { traj, next };
+        Ok(())
+    }
+
+    /// Advances the phase machine; true when another transition should run this tick.
+    fn advance(&mut self, state: &RobotState) -> Result<bool> {
+        let t = state.time_s;
+        match self.phase {
+            Phase::Stopped => Ok(false),
+            Phase::Settle { t0 } => {
+                let t0 = t0.unwrap_or(t);
+                if t - t0 >= self.settings.gait.settle_s {
+                    self.start_W = Some(state.p_WB);
+                    self.phase = Phase::Plan;
+                    Ok(true)
+                } else {
+                    self.phase = Phase::Settle { t0: Some(t0) };
+                    Ok(false)
+                }
+            }
+            Phase::Plan => self.plan(state),
+            Phase::ComShift {
+                t0,
+                start,
+                goal,
+                r0,
+                r1,
+            } => {
+                let u = ((t - t0) / self.settings.gait.com_shift_s).clamp(0.0, 1.0);
+                let h = u * u * (3.0 - 2.0 * u);
+                if let Some(trunk) = &mut self.trunk {
+                    trunk.p_WB = start + (goal - start) * h;
+                    trunk.R_WB = r0.slerp(&r1, h);
+                }
+                if u >= 1.0 {
+                    let current = self.current_step()?;
+                    self.begin_attempt(&current, t)?;
+                    Ok(true)
+                } else {
+                    Ok(false)
+                }
+            }
+            Phase::Swing { traj, next } => {
+                let leg = self.current_step()?.leg;
+                let (p, v, done) = traj.sample(t);
+                let g = &self.settings.gait;
+                self.legs[leg.index()] = LegCommand::Swing(SwingCommand::impedance(
+                    p,
+                    v,
+                    g.swing_stiffness_npm,
+                    g.swing_damping_nspm,
+                ));
+                if !done {
+                    return Ok(false);
+                }
+                match next {
+                    AfterSwing::Probe(p_star) => {
+                        self.probe.set_leg(leg);
+                        self.probe.start(p_star, &self.data, t)?;
+                        self.last_slides = 0;
+                        self.phase = Phase::Probe;
+                    }
+                    AfterSwing::Land(purpose) => {
+                        self.detector.reset();
+                        self.phase = Phase::Land {
+                            t0: t,
+                            start: *self.data.foot_position(leg),
+                            purpose,
+                        };
+                    }
+                }
+                Ok(true)
+            }
+            Phase::Recall { hover } => {
+                let leg = self.current_step()?.leg;
+                let Some(decision) = self.plugin.poll(self.settings.judge_solves_per_tick)? else {
+                    self.output.extra_solves += self.settings.judge_solves_per_tick;
+                    return Ok(false);
+                };
+                self.output.extra_solves += 1;
+                match decision {
+                    Decision::Reused(cone) | Decision::Accepted(cone) => {
+                        let clearance = self.settings.gait.swing_clearance_m;
+                        self.swing_to(
+                            leg,
+                            hover,
+                            clearance,
+                            t,
+                            AfterSwing::Land(Landing::Reused(cone)),
+                        )?;
+                    }
+                    Decision::Rejected(reason) => {
+                        let current = self.current_step()?;
+                        self.record(FootholdRecord {
+                            leg,
+                            decision: FootholdDecision::Rejected,
+                            reason: Some(reason),
+                            position_W: current.foothold_W,
+                            cone: None,
+                            estimate: None,
+                            time_s: t,
+                        });
+                        self.next_alternative(reason, t)?;
+                    }
+                }
+                Ok(true)
+            }
+            Phase::Probe => {
+                let leg = self.current_step()?.leg;
+                let tick = self
+                    .probe
+                    .tick(&self.model, &self.data, state, &self.legs)?;
+                self.output.extra_solves += tick.cap_solves;
+                self.legs[leg.index()] = tick.leg_command;
+                let explorer = self.probe.explorer();
+                let slides = explorer.estimate().slides;
+                if slides > self.last_slides {
+                    self.last_slides = slides;
+                    if let Some(outcome) = explorer.last_slide().copied() {
+                        self.push(Event::SlideDone { leg, outcome });
+                    }
+                }
+                if !self.probe.explorer().is_done() {
+                    return Ok(false);
+                }
+                let estimate = *self.probe.explorer().estimate();
+                let current = self.current_step()?;
+                let stance = self.next_stance(leg);
+                self.plugin.begin_judge(&current, &estimate, &stance)?;
+                self.phase = Phase::Judge { estimate };
+                Ok(false)
+            }
+            Phase::Judge { estimate } => {
+                let leg = self.current_step()?.leg;
+                let Some(decision) = self.plugin.poll(self.settings.judge_solves_per_tick)? else {
+                    self.output.extra_solves += self.settings.judge_solves_per_tick;
+                    return Ok(false);
+                };
+                self.output.extra_solves += 1;
+                match decision {
+                    Decision::Accepted(cone) | Decision::Reused(cone) => {
+                        // The touches and slides leave the foot off the foothold's centre:
+                        // step back onto the centre of the touches.
+                        let centre = estimate
+                            .contact_centre()
+                            .unwrap_or(*self.data.foot_position(leg));
+                        let above = centre + Vector3::z() * self.settings.gait.recentre_height_m;
+                        self.swing_to(
+                            leg,
+                            above,
+                            0.0,
+                            t,
+                            AfterSwing::Land(Landing::Accepted(cone, estimate)),
+                        )?;
+                    }
+                    Decision::Rejected(reason) => {
+                        let current = self.current_step()?;
+                        let position_W = estimate.contact_centre().unwrap_or(current.foothold_W);
+                        self.record(FootholdRecord {
+                            leg,
+                            decision: FootholdDecision::Rejected,
+                            reason: Some(reason),
+                            position_W,
+                            cone: None,
+                            estimate: Some(estimate),
+                            time_s: t,
+                        });
+                        self.next_alternative(reason, t)?;
+                    }
+                }
+                Ok(true)
+            }
+            Phase::Land { t0, start, purpose } => {
+                let leg = self.current_step()?.leg;
+                let g = &self.settings.gait;
+                let depth = g.landing_speed_mps * (t - t0);
+                let (p, v, f) = proprioceptive_foot_state(&self.data, leg, state);
+                if self.detector.update(&p, &v, &f, &Vector3::z())?.is_some() {
+                    self.stand_on(leg, purpose, t);
+                    return Ok(true);
+                }
+                if depth > g.max_landing_depth_m {
+                    self.stop_with(StopReason::NoGround { leg });
+                    return Ok(false);
+                }
+                self.legs[leg.index()] = LegCommand::Swing(SwingCommand::impedance(
+                    start - Vector3::z() * depth,
+                    -Vector3::z() * g.landing_speed_mps,
+                    g.swing_stiffness_npm,
+                    g.swing_damping_nspm,
+                ));
+                Ok(false)
+            }
+        }
+    }
+
+    fn current_step(&self) -> Result<PlannedStep> {
+        self.step
+            .as_ref()
+            .map(|s| s.current)
+            .ok_or(LocomotionError::Internal {
+                what: "no step in progress",
+            })
+    }
+
+    fn plan(&mut self, state: &RobotState) -> Result<bool> {
+        let (progress, total) = self.progress(state);
+        if progress >= total {
+            self.stop_with(StopReason::ReachedGoal);
+            return Ok(false);
+        }
+        if self.steps_without_progress >= self.settings.gait.max_steps_without_progress {
+            self.stop_with(StopReason::NoProgress {
+                steps: self.steps_without_progress,
+            });
+            return Ok(false);
+        }
+        let planner_state = PlannerState {
+            p_WB: state.p_WB,
+            yaw_rad: state.yaw_rad(),
+            feet_W: self.feet(),
+        };
+        let step = match self.plugin.next_step(&planner_state, &self.goal_W) {
+            Ok(Some(step)) => step,
+            Ok(None) => {
+                self.stop_with(StopReason::ReachedGoal);
+                return Ok(false);
+            }
+            Err(e) => {
+                self.stop_with(StopReason::Planner(e));
+                return Ok(false);
+            }
+        };
+        // The centre of mass over the three feet other than the step's leg (as little as
+        // the margin requires, from the feet's centre), the trunk at its height over them.
+        let feet = self.feet();
+        let mut tri = [Vector2::zeros(); 3];
+        for (slot, l) in tri
+            .iter_mut()
+            .zip(Leg::ALL.iter().filter(|&&l| l != step.leg))
+        {
+            *slot = feet[l.index()].xy();
+        }
+        let centre = feet.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+        let margin = self.settings.gait.com_margin_m;
+        let target = match support_point(&tri, &centre.xy(), margin) {
+            Ok(p) => p,
+            Err(e) => {
+                self.stop_with(StopReason::Planner(e));
+                return Ok(false);
+            }
+        };
+        let com = *self.data.com();
+        let trunk = self
+            .trunk
+            .unwrap_or(TrunkTarget::hold(state.p_WB, state.R_WB));
+        let goal = Vector3::new(
+            state.p_WB.x + target.x - com.x,
+            state.p_WB.y + target.y - com.y,
+            centre.z + self.settings.gait.body_height_m,
+        );
+        self.phase = Phase::ComShift {
+            t0: state.time_s,
+            start: trunk.p_WB,
+            goal,
+            r0: trunk.R_WB,
+            r1: UnitQuaternion::from_axis_angle(&Vector3::z_axis(), step.yaw_rad),
+        };
+        self.step = Some(StepState {
+            step,
+            current: step,
+            attempt: 0,
+            candidates: ArrayVec::new(),
+        });
+        Ok(false)
+    }
+
+    /// Starts trying `step`'s foothold: swing above it (fixed cone), recall it, or swing
+    /// above it to explore.
+    fn begin_attempt(&mut self, step: &PlannedStep, t: f64) -> Result<()> {
+        let leg = step.leg;
+        let top = self
+            .feet()
+            .iter()
+            .map(|f| f.z)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let g = &self.settings.gait;
+        let search_z = top.max(step.foothold_W.z) + g.search_height_m;
+        let hover = Vector3::new(step.foothold_W.x, step.foothold_W.y, search_z);
+        let clearance = g.swing_clearance_m;
+        if let Some(mu) = self.settings.fixed_cone_mu {
+            let cone = FrictionCone::new(Vector3::z(), mu, 0.0)?;
+            return self.swing_to(
+                leg,
+                hover,
+                clearance,
+                t,
+                AfterSwing::Land(Landing::Fixed(cone)),
+            );
+        }
+        let stance = self.next_stance(leg);
+        if self.plugin.begin_recall(step, &stance)? {
+            self.phase = Phase::Recall { hover };
+            return Ok(());
+        }
+        let p_star = hover - Vector3::z() * self.settings.explorer.pattern.hover_height_m;
+        self.swing_to(leg, hover, clearance, t, AfterSwing::Probe(p_star))
+    }
+
+    /// After a rejection: the next shift, else the fallback, else give up.
+    fn next_alternative(&mut self, reason: RejectReason, t: f64) -> Result<()> {
+        let Some(st) = self.step.as_mut() else {
+            return Err(LocomotionError::Internal {
+                what: "no step in progress",
+            });
+        };
+        if let RejectReason::TooSteep { cone, centre_W, .. } = reason {
+            // Beyond the capacity the oldest candidates are kept (the list only grows
+            // with shifts, bounded by the plugin's max_retries).
+            let _ = st.candidates.try_push((centre_W, cone));
+        }
+        st.attempt += 1;
+        let attempt = st.attempt;
+        let step = st.step;
+        if let Some(next) = self.plugin.alternative(&step, attempt) {
+            if let Some(st) = self.step.as_mut() {
+                st.current = next;
+            }
+            return self.begin_attempt(&next, t);
+        }
+        let plugin = self.plugin.settings();
+        // The fallback keeps the plugin's margin and half its lateral allowance.
+        let slack = plugin.friction_margin_rad + 0.5 * plugin.lateral_force_fraction.atan();
+        let fallback = self
+            .step
+            .as_ref()
+            .and_then(|st| best_fallback(&st.candidates, slack));
+        match fallback {
+            Some((centre, cone)) => {
+                let above = centre + Vector3::z() * self.settings.gait.search_height_m;
+                let clearance = self.settings.gait.swing_clearance_m;
+                self.swing_to(
+                    step.leg,
+                    above,
+                    clearance,
+                    t,
+                    AfterSwing::Land(Landing::Fallback(cone)),
+                )
+            }
+            None => {
+                let p = *self.data.foot_position(step.leg);
+                self.record(FootholdRecord {
+                    leg: step.leg,
+                    decision: FootholdDecision::GivenUp,
+                    reason: None,
+                    position_W: p,
+                    cone: None,
+                    estimate: None,
+                    time_s: t,
+                });
+                self.stop_with(StopReason::NoFoothold {
+                    leg: step.leg,
+                    shifts: attempt.saturating_sub(1),
+                });
+                Ok(())
+            }
+        }
+    }
+
+    fn stand_on(&mut self, leg: Leg, purpose: Landing, t: f64) {
+        let (cone, decision, estimate) = match purpose {
+            Landing::Fixed(c) => (c, FootholdDecision::Fixed, None),
+            Landing::Reused(c) => (c, FootholdDecision::Reused, None),
+            Landing::Accepted(c, e) => (c, FootholdDecision::Accepted, Some(e)),
+            Landing::Fallback(c) => (c, FootholdDecision::AcceptedLowMargin, None),
+        };
+        let p = *self.data.foot_position(leg);
+        self.record(FootholdRecord {
+            leg,
+            decision,
+            reason: None,
+            position_W: p,
+            cone: Some(cone),
+            estimate,
+            time_s: t,
+        });
+        self.legs[leg.index()] = LegCommand::Stance(cone);
+        self.push(Event::StepDone { leg, cone });
+        // Progress watchdog: a quarter stride gained toward the goal resets it.
+        let state_progress = match self.start_W {
+            Some(start) => {
+                let to_goal = (self.goal_W - start).xy();
+                let n = to_goal.norm();
+                if n > 0.0 {
+                    (self.data.base_pose().translation.vector - start)
+                        .xy()
+                        .dot(&to_goal)
+                        / n
+                } else {
+                    0.0
+                }
+            }
+            None => 0.0,
+        };
+        if state_progress >= self.best_progress_m + 0.25 * self.settings.gait.stride_m {
+            self.best_progress_m = state_progress;
+            self.steps_without_progress = 0;
+        } else {
+            self.steps_without_progress += 1;
+        }
+        self.step = None;
+        self.phase = Phase::Plan;
+    }
+}
+
+/// Of the too-steep candidates of one step, the least inclined, with its cone at the
+/// lowest coefficient any of them measured (picking the largest of noisy estimates would
+/// pick an overestimate), when that cone's shrunk coefficient holds a vertical force with
+/// at least `min_slack_rad` to spare.
+fn best_fallback(
+    candidates: &[(Vector3<f64>, FrictionCone)],
+    min_slack_rad: f64,
+) -> Option<(Vector3<f64>, FrictionCone)> {
+    let mu_floor = candidates
+        .iter()
+        .map(|c| c.1.mu())
+        .fold(f64::INFINITY, f64::min);
+    let (centre, cone) = *candidates
+        .iter()
+        .max_by(|a, b| a.1.normal().z.total_cmp(&b.1.normal().z))?;
+    let cone = FrictionCone::new(
+        cone.normal().into_inner(),
+        mu_floor,
+        cone.angle_error_bound(),
+    )
+    .ok()?;
+    let inclination = cone.normal().z.clamp(-1.0, 1.0).acos();
+    let shrunk = cone.shrunk_mu().ok()?;
+    (shrunk.atan() - inclination >= min_slack_rad).then_some((centre, cone))
+}

@@ -1,0 +1,34 @@
+//! The haptic crawl as an embeddable, robot-generic locomotion layer (no rapier).
+//!
+//! A robot's loop, or the simulator's driver, is the same five lines: sense one
+//! [`RobotState`](crate::wbc::RobotState), step the [`HapticCrawl`] with it, apply the
+//! torques of its [`TickOutput`], read its events, wait for the next tick.
+//!
+//! - [`settings`]: [`LocomotionSettings`] (what a user writes) and
+//!   [`LocomotionSettings::resolve`] against a robot, which refuses what the robot cannot
+//!   honour with the key and the limit.
+//! - [`geometry`]: the gait derived from the robot model (nominal feet, body height,
+//!   stride, standing pose) and the robot's scale against the crate's own robot.
+//! - [`robot_file`]: [`RobotFile`], a robot described in TOML (URDF path, base link, legs,
+//!   optional gait overrides).
+//! - [`probe`]: [`ProbeDriver`], the exploring leg's driver with its proprioceptive foot
+//!   force and the slide force cap.
+//! - [`crawl`]: [`HapticCrawl`], the state machine: COM shift, swing, explore or recall,
+//!   judge, recentre, land, fallback, give up.
+
+pub mod crawl;
+pub mod error;
+pub mod geometry;
+pub mod probe;
+pub mod robot_file;
+pub mod settings;
+
+pub use crawl::{
+    Event, Fault, FootholdDecision, FootholdRecord, HapticCrawl, MAX_EVENTS_PER_TICK, PhaseKind,
+    StopReason, TickOutput,
+};
+pub use error::LocomotionError;
+pub use geometry::RobotFacts;
+pub use probe::{ProbeDriver, ProbeSettings, ProbeTick, proprioceptive_foot_state};
+pub use robot_file::{GaitOverrides, RobotFile, RobotFileError};
+pub use settings::{GaitSettings, LocomotionSettings, ResolvedGait, ResolvedSettings, RobotScale};

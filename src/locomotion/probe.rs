@@ -1,0 +1,356 @@
+//! The probing leg's driver: runs an [`Explorer`] on one leg from proprioceptive signals,
+//! turns its commands into the controller's [`LegCommand`], and caps the slides' normal
+//! force so the stance stays inside its cones.
+//!
+//! The explorer sees only what a robot without foot sensors has: the foot position and
+//! velocity from the joint encoders and trunk state through the model's kinematics, and
+//! the foot force from the joint-torque residual `f = -J⁻ᵀ (tau_applied - tau_gravity)`
+//! ([`proprioceptive_foot_state`]). The kinematics are the tick's own (the controller's
+//! [`RobotData`], updated once from the tick's [`RobotState`]).
+//!
+//! **The slide force cap, in bounded work per tick.** When the explorer starts settling
+//! before a slide, the driver holds it settling ([`Explorer::hold_settling`]) and runs one
+//! SOCP per tick: for each of the four slide directions `±t1, ±t2` of the surface frame,
+//! the largest normal force `s` with which the probe may press at the next slide's ratio
+//! while the stance forces stay in their cones, with the whole ramp `[0, s]` feasible
+//! ([`ProbeCapSolver`], one SOCP maximising `s`). The cap is the smallest of the four
+//! times [`ProbeSettings::normal_force_safety`]; then the slide may start. Four solves,
+//! four ticks (10 ms at 400 Hz), within the explorer's 25 ms settling.
+
+use nalgebra::{Matrix3, Unit, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+use super::error::{LocomotionError, Result};
+use crate::estimation::{
+    Explorer, ExplorerPhase, ExplorerSettings, FootCommand, FootMeasurement, Tracking,
+    surface_frame,
+};
+use crate::validate::in_range;
+use crate::wbc::model::STANDARD_GRAVITY;
+use crate::wbc::{
+    Leg, LegCommand, ProbeCapProblem, ProbeCapSolver, RobotData, RobotModel, RobotState,
+    StanceContact, StanceForceSettings, SwingCommand,
+};
+
+/// Settings of a probing leg's driver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProbeSettings {
+    /// Swing-foot stiffness while approaching and moving between touches, N/m.
+    /// Default 1500 (the crate's robot; scaled by the mass ratio when derived).
+    pub stiffness_npm: f64,
+    /// Swing-foot damping, N·s/m. Default 60.
+    pub damping_nspm: f64,
+    /// The cap on the slides' normal force is this fraction of the largest normal force
+    /// the stance can bear, in (0, 1]. Default 0.6.
+    pub normal_force_safety: f64,
+}
+
+impl Default for ProbeSettings {
+    fn default() -> Self {
+        Self {
+            stiffness_npm: 1500.0,
+            damping_nspm: 60.0,
+            normal_force_safety: 0.6,
+        }
+    }
+}
+
+impl ProbeSettings {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`LocomotionError::OutOfRange`] or [`LocomotionError::NonFinite`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        in_range::<LocomotionError>(
+            "probe.stiffness_npm",
+            self.stiffness_npm,
+            1.0,
+            1e6,
+            "[1, 1e6] N/m",
+        )?;
+        in_range::<LocomotionError>(
+            "probe.damping_nspm",
+            self.damping_nspm,
+            0.0,
+            1e5,
+            "[0, 1e5] N s/m",
+        )?;
+        in_range::<LocomotionError>(
+            "probe.normal_force_safety",
+            self.normal_force_safety,
+            1e-3,
+            1.0,
+            "(0, 1]",
+        )?;
+        Ok(())
+    }
+}
+
+/// What the probing leg's driver measured and did in one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProbeTick {
+    /// The measurement handed to the explorer (world frame).
+    pub measurement: FootMeasurement,
+    /// The explorer's command.
+    pub command: FootCommand,
+    /// The probing leg's command for the controller.
+    pub leg_command: LegCommand,
+    /// SOCPs solved for the force cap this tick (0 or 1).
+    pub cap_solves: u32,
+}
+
+/// The pending cap computation: the stance and slide it is for, and how far it got.
+#[derive(Debug, Clone, Copy)]
+struct CapJob {
+    contacts: [Option<StanceContact>; 4],
+    p_WCom: Vector3<f64>,
+    p_W: Vector3<f64>,
+    normal_W: Unit<Vector3<f64>>,
+    dirs: [Unit<Vector3<f64>>; 4],
+    ratio: f64,
+    /// The next slide direction to solve for.
+    next: usize,
+    best_n: f64,
+}
+
+/// Runs an [`Explorer`] on one leg from proprioceptive signals and turns its commands
+/// into the controller's [`LegCommand`]; caps the slides' normal force from the stance.
+#[derive(Debug)]
+pub struct ProbeDriver {
+    leg: Leg,
+    settings: ProbeSettings,
+    explorer: Explorer,
+    cap_solver: ProbeCapSolver,
+    job: Option<CapJob>,
+    was_settling: bool,
+    min_cap_n: f64,
+    weight_n: f64,
+}
+
+impl ProbeDriver {
+    /// A driver for `leg` of a robot of `mass_kg` with the explorer's and its own
+    /// settings; `stance` are the controller's SOCP settings (so the cap matches what the
+    /// controller can do).
+    ///
+    /// # Errors
+    /// Validation errors of the settings.
+    pub fn new(
+        leg: Leg,
+        mass_kg: f64,
+        explorer: ExplorerSettings,
+        settings: ProbeSettings,
+        stance: StanceForceSettings,
+    ) -> Result<Self> {
+        settings.validate()?;
+        in_range::<LocomotionError>("mass_kg", mass_kg, 1e-3, 1e5, "(0, 1e5] kg")?;
+        Ok(Self {
+            leg,
+            settings,
+            explorer: Explorer::new(explorer)?,
+            cap_solver: ProbeCapSolver::new(stance)?,
+            job: None,
+            was_settling: false,
+            min_cap_n: f64::INFINITY,
+            weight_n: mass_kg * STANDARD_GRAVITY,
+        })
+    }
+
+    /// The probing leg.
+    pub fn leg(&self) -> Leg {
+        self.leg
+    }
+
+    /// Probes with another leg from the next [`ProbeDriver::start`] on.
+    pub fn set_leg(&mut self, leg: Leg) {
+        self.leg = leg;
+    }
+
+    /// The explorer.
+    pub fn explorer(&self) -> &Explorer {
+        &self.explorer
+    }
+
+    /// The smallest normal-force cap set so far in this exploration, N (infinite before
+    /// the first slide).
+    pub fn min_normal_force_cap(&self) -> f64 {
+        self.min_cap_n
+    }
+
+    /// Starts exploring around `p_star_W` (world, m) from the foot's position in `data`
+    /// at `time_s`.
+    ///
+    /// # Errors
+    /// The explorer's errors for bad input (state unchanged).
+    pub fn start(&mut self, p_star_W: Vector3<f64>, data: &RobotData, time_s: f64) -> Result<()> {
+        let p = *data.foot_position(self.leg);
+        self.explorer.start(p_star_W, p, Vector3::z(), time_s)?;
+        self.was_settling = false;
+        self.job = None;
+        self.min_cap_n = f64::INFINITY;
+        Ok(())
+    }
+
+    /// One tick: measures, advances the force cap by at most one SOCP, steps the
+    /// explorer, and returns the probing leg's command. `data` holds this tick's
+    /// kinematics of `state`; `stance` are the other legs' commands (their cones).
+    ///
+    /// # Errors
+    /// Explorer and SOCP-setup errors.
+    pub fn tick(
+        &mut self,
+        model: &RobotModel,
+        data: &RobotData,
+        state: &RobotState,
+        stance: &[LegCommand; 4],
+    ) -> Result<ProbeTick> {
+        let (p, v, f) = proprioceptive_foot_state(data, self.leg, state);
+        let measurement = FootMeasurement {
+            time_s: state.time_s,
+            position_W: p,
+            velocity_W: v,
+            force_W: f,
+        };
+        let settling = self.explorer.phase() == ExplorerPhase::Settling;
+        if settling && !self.was_settling {
+            self.begin_cap(model, data, stance, &p);
+        }
+        self.was_settling = settling;
+        let cap_solves = if self.job.is_some() {
+            self.advance_cap()?;
+            1
+        } else {
+            0
+        };
+        self.explorer.hold_settling(self.job.is_some());
+        let command = self.explorer.step(&measurement)?;
+        let k = self.settings.stiffness_npm;
+        let d = self.settings.damping_nspm;
+        let swing = match command.tracking {
+            Tracking::Impedance => SwingCommand {
+                f_ff_W: command.force_W,
+                ..SwingCommand::impedance(command.position_W, command.velocity_W, k, d)
+            },
+            Tracking::ForceOnly => SwingCommand::force_only(command.force_W, true)
+                .touching(self.explorer.estimate().normal_W.into_inner()),
+        };
+        Ok(ProbeTick {
+            measurement,
+            command,
+            leg_command: LegCommand::Swing(swing),
+            cap_solves,
+        })
+    }
+
+    /// Snapshots the stance and the coming slide for the cap.
+    fn begin_cap(
+        &mut self,
+        model: &RobotModel,
+        data: &RobotData,
+        stance: &[LegCommand; 4],
+        p_W: &Vector3<f64>,
+    ) {
+        let contacts = stance_contacts(model, data, stance, Some(self.leg));
+        let normal_W = self.explorer.estimate().normal_W;
+        let frame = surface_frame(&normal_W);
+        let t1 = Unit::new_normalize(frame.matrix().column(0).into_owned());
+        let t2 = Unit::new_normalize(frame.matrix().column(1).into_owned());
+        let r = model.leg(self.leg).foot_radius.unwrap_or(0.0);
+        self.job = Some(CapJob {
+            contacts,
+            p_WCom: *data.com(),
+            p_W: p_W - normal_W.into_inner() * r,
+            normal_W,
+            dirs: [t1, -t1, t2, -t2],
+            ratio: self.explorer.friction().next_ratio(),
+            next: 0,
+            best_n: f64::INFINITY,
+        });
+    }
+
+    /// One SOCP of the pending cap; sets the cap when the job is complete.
+    fn advance_cap(&mut self) -> Result<()> {
+        let Some(mut job) = self.job else {
+            return Ok(());
+        };
+        let weight = Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0);
+        let max = self.explorer.settings().slide.max_normal_force_n;
+        let problem = ProbeCapProblem {
+            contacts: job.contacts,
+            p_WCom: job.p_WCom,
+            wrench_des: weight,
+            p_W: job.p_W,
+            normal_W: job.normal_W,
+            slide_dir_W: job.dirs[job.next],
+            ratio: job.ratio,
+            max_normal_force_n: max,
+            other_external: &[],
+        };
+        // An error: the stance cannot hold the robot even without the probe (or with the
+        // whole ramp up to any force): press as lightly as the explorer allows.
+        let s = self.cap_solver.max_normal_force(&problem).unwrap_or(0.0);
+        job.best_n = job.best_n.min(s);
+        let finished = job.next + 1 == job.dirs.len() || job.best_n <= 0.0;
+        job.next += 1;
+        if finished {
+            let cap = (job.best_n.min(max) * self.settings.normal_force_safety).max(1.0);
+            self.explorer.set_normal_force_cap(cap)?;
+            self.min_cap_n = self.min_cap_n.min(self.explorer.normal_force_cap());
+            self.job = None;
+        } else {
+            self.job = Some(job);
+        }
+        Ok(())
+    }
+}
+
+/// The stance contacts of the legs commanded `Stance` (all but `except`): the sphere
+/// feet's contact points (centre minus the radius along the cone's normal) with their
+/// cones, from the kinematics in `data`.
+pub fn stance_contacts(
+    model: &RobotModel,
+    data: &RobotData,
+    legs: &[LegCommand; 4],
+    except: Option<Leg>,
+) -> [Option<StanceContact>; 4] {
+    let mut contacts = [None; 4];
+    for leg in Leg::ALL {
+        if Some(leg) == except {
+            continue;
+        }
+        if let LegCommand::Stance(cone) = &legs[leg.index()] {
+            let r = model.leg(leg).foot_radius.unwrap_or(0.0);
+            contacts[leg.index()] = Some(StanceContact {
+                p_WF: data.foot_position(leg) - cone.normal().into_inner() * r,
+                cone: *cone,
+            });
+        }
+    }
+    contacts
+}
+
+/// A foot's position (m), velocity (m/s) and estimated ground reaction force on it (N),
+/// world frame, from what a robot without foot sensors has: the kinematics in `data`
+/// (updated to `state`), the joint rates, and the joint-torque residual
+/// `f = -J⁻ᵀ (tau_applied - tau_gravity)` (zero where the leg Jacobian is singular).
+pub fn proprioceptive_foot_state(
+    data: &RobotData,
+    leg: Leg,
+    state: &RobotState,
+) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let li = leg.index();
+    let p = *data.foot_position(leg);
+    let J: Matrix3<f64> = *data.foot_jacobian(leg);
+    let qd = state.qd.fixed_rows::<3>(3 * li).into_owned();
+    let v = state.v_WB + state.w_WB.cross(&(p - state.p_WB)) + J * qd;
+    let residual =
+        state.tau_applied.fixed_rows::<3>(3 * li).into_owned() - data.gravity_torques(leg);
+    // tau - g = Jᵀ F (F: force the foot applies); the ground's reaction is -F.
+    let f = J
+        .transpose()
+        .lu()
+        .solve(&residual)
+        .map(|applied| -applied)
+        .unwrap_or_else(Vector3::zeros);
+    (p, v, f)
+}

@@ -1,0 +1,488 @@
+//! The locomotion layer without a simulator (runs in the embedded build,
+//! `--no-default-features`): phase transitions from scripted measurements, bad input
+//! refused with a typed error and the command held, no allocation per tick beyond the
+//! SOCP solver's own, the gait derived from the model for two robots, and settings the
+//! robot cannot honour refused with the key and the limit.
+#![allow(non_snake_case)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use haptic_foothold::FrictionCone;
+use haptic_foothold::locomotion::{
+    Event, FootholdDecision, GaitOverrides, HapticCrawl, LocomotionError, LocomotionSettings,
+    PhaseKind, ResolvedSettings, RobotFacts, RobotFile, TickOutput,
+};
+use haptic_foothold::wbc::{
+    Leg, RobotModel, RobotState, StanceContact, StanceForceSettings, StanceForceSolver,
+    StanceProblem, Tracking,
+};
+use nalgebra::{SVector, UnitQuaternion, Vector3, Vector6};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // Only the measuring thread counts (tests run in parallel threads).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if COUNTING.with(Cell::get) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+const DT: f64 = 0.0025;
+
+fn robot(name: &str) -> (RobotFile, RobotModel) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets")
+        .join(name);
+    let file = RobotFile::load(&path).unwrap();
+    let model = file.model().unwrap();
+    (file, model)
+}
+
+fn resolved(file: &RobotFile, model: &RobotModel, fixed: Option<f64>) -> ResolvedSettings {
+    LocomotionSettings {
+        fixed_cone_mu: fixed,
+        ..Default::default()
+    }
+    .resolve(model, &file.gait)
+    .unwrap()
+}
+
+/// The robot standing level on flat ground at z = 0 in its resolved pose, at rest.
+fn standing_state(model: &RobotModel, s: &ResolvedSettings, time_s: f64) -> RobotState {
+    let q = SVector::<f64, 12>::from_column_slice(&s.gait.standing_q);
+    let r = model.leg(Leg::LeftFront).foot_radius.unwrap_or(0.0);
+    let mut data = model.make_data();
+    model
+        .update(
+            &mut data,
+            &Vector3::zeros(),
+            &UnitQuaternion::identity(),
+            &q,
+        )
+        .unwrap();
+    let foot_z = data.foot_position(Leg::LeftFront).z;
+    let p = Vector3::new(0.0, 0.0, r - foot_z);
+    RobotState::at_rest(time_s, p, UnitQuaternion::identity(), q)
+}
+
+/// The torques that make the residual force estimate of `leg` read `f_W` (the ground
+/// reaction on the robot, N): `tau = g - Jᵀ f`.
+fn pressing(model: &RobotModel, state: &mut RobotState, leg: Leg, f_W: Vector3<f64>) {
+    let mut data = model.make_data();
+    model
+        .update(&mut data, &state.p_WB, &state.R_WB, &state.q)
+        .unwrap();
+    let tau = data.gravity_torques(leg) - data.foot_jacobian(leg).transpose() * f_W;
+    state
+        .tau_applied
+        .fixed_rows_mut::<3>(3 * leg.index())
+        .copy_from(&tau);
+}
+
+fn new_crawl(file: &RobotFile, model: &RobotModel, fixed: Option<f64>) -> HapticCrawl {
+    let s = resolved(file, model, fixed);
+    let cone = FrictionCone::new(Vector3::z(), 0.8, 0.0).unwrap();
+    HapticCrawl::new(model, s, cone, Vector3::new(3.0, 0.0, 0.0)).unwrap()
+}
+
+fn phases_of(outputs: &[(PhaseKind, Vec<Event>)]) -> Vec<PhaseKind> {
+    let mut v: Vec<PhaseKind> = Vec::new();
+    for (p, _) in outputs {
+        if v.last() != Some(p) {
+            v.push(*p);
+        }
+    }
+    v
+}
+
+/// Fixed-cone mode on scripted measurements: settle, COM shift, swing, landing; a
+/// landing detected from the residual force gives a foothold decision and a step done,
+/// then the next COM shift begins.
+#[test]
+fn scripted_measurements_drive_settle_shift_swing_land_and_the_next_step() {
+    for name in ["quadruped.toml", "compact.toml"] {
+        let (file, model) = robot(name);
+        let s = resolved(&file, &model, Some(0.7));
+        let mut crawl = new_crawl(&file, &model, Some(0.7));
+        let mut log: Vec<(PhaseKind, Vec<Event>)> = Vec::new();
+        let mut swing_leg = None;
+        let mut t = 0.0;
+        let threshold = s.explorer.detector.force_threshold_n;
+        for _ in 0..4000 {
+            t += DT;
+            let mut state = standing_state(&model, &s, t);
+            if let Some(leg) = swing_leg
+                && log.last().map(|l| l.0) == Some(PhaseKind::Landing)
+            {
+                pressing(&model, &mut state, leg, Vector3::z() * (3.0 * threshold));
+            }
+            let out = crawl.step(&state).unwrap();
+            if out.phase == PhaseKind::Swinging && swing_leg.is_none() {
+                swing_leg = Leg::ALL.into_iter().find(|l| {
+                    matches!(
+                        out.legs[l.index()],
+                        haptic_foothold::wbc::LegCommand::Swing(_)
+                    )
+                });
+            }
+            let done = out
+                .events
+                .iter()
+                .any(|e| matches!(e, Event::StepDone { .. }));
+            log.push((out.phase, out.events.to_vec()));
+            if done {
+                // One more tick: the next COM shift has begun.
+                t += DT;
+                let out = crawl.step(&standing_state(&model, &s, t)).unwrap();
+                log.push((out.phase, out.events.to_vec()));
+                break;
+            }
+        }
+        let phases = phases_of(&log);
+        assert_eq!(
+            phases,
+            vec![
+                PhaseKind::Settling,
+                PhaseKind::ComShift,
+                PhaseKind::Swinging,
+                PhaseKind::Landing,
+                PhaseKind::ComShift,
+            ],
+            "{name}"
+        );
+        let events: Vec<&Event> = log.iter().flat_map(|l| l.1.iter()).collect();
+        let decided = events
+            .iter()
+            .find_map(|e| match e {
+                Event::FootholdDecided(r) => Some(*r),
+                _ => None,
+            })
+            .unwrap();
+        assert_eq!(decided.decision, FootholdDecision::Fixed, "{name}");
+        assert_eq!(Some(decided.leg), swing_leg, "{name}");
+        assert!((decided.cone.unwrap().mu() - 0.7).abs() < 1e-12);
+        // The settle lasted its setting, the COM shift its duration.
+        let settle_ticks = log
+            .iter()
+            .take_while(|l| l.0 == PhaseKind::Settling)
+            .count();
+        assert!(
+            (settle_ticks as f64 * DT - s.gait.settle_s).abs() <= 2.0 * DT,
+            "{name}: settled {settle_ticks} ticks"
+        );
+    }
+}
+
+/// In haptic mode the swing ends in touches, not in a landing.
+#[test]
+fn haptic_mode_explores_before_it_lands() {
+    let (file, model) = robot("quadruped.toml");
+    let s = resolved(&file, &model, None);
+    let mut crawl = new_crawl(&file, &model, None);
+    let mut t = 0.0;
+    let mut seen = Vec::new();
+    for _ in 0..2000 {
+        t += DT;
+        let out = crawl.step(&standing_state(&model, &s, t)).unwrap();
+        assert!(
+            !out.events
+                .iter()
+                .any(|e| matches!(e, Event::StepDone { .. })),
+            "landed before exploring"
+        );
+        if seen.last() != Some(&out.phase) {
+            seen.push(out.phase);
+        }
+        if out.phase == PhaseKind::Touching {
+            break;
+        }
+    }
+    assert_eq!(
+        seen,
+        vec![
+            PhaseKind::Settling,
+            PhaseKind::ComShift,
+            PhaseKind::Swinging,
+            PhaseKind::Touching
+        ]
+    );
+}
+
+fn same_output(a: &TickOutput, b: &TickOutput) -> bool {
+    a.tau == b.tau && a.phase == b.phase && a.legs == b.legs && a.events == b.events
+}
+
+/// Every bad field is refused with its name; the layer is unchanged (a twin that never saw
+/// the bad samples gives identical outputs afterwards) and its last output is the command
+/// to hold.
+#[test]
+fn bad_measurements_are_refused_by_field_and_change_nothing() {
+    let (file, model) = robot("quadruped.toml");
+    let s = resolved(&file, &model, None);
+    let mut a = new_crawl(&file, &model, None);
+    let mut b = new_crawl(&file, &model, None);
+    let mut t = 0.0;
+    type Spoil = fn(&mut RobotState);
+    let spoilers: [(&str, Spoil); 8] = [
+        ("time_s", |s| s.time_s = f64::NAN),
+        ("p_WB", |s| s.p_WB.y = f64::INFINITY),
+        ("R_WB", |s| {
+            s.R_WB =
+                UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(f64::NAN, 0.0, 0.0, 0.0))
+        }),
+        ("v_WB", |s| s.v_WB.z = f64::NAN),
+        ("w_WB", |s| s.w_WB.x = f64::NEG_INFINITY),
+        ("q", |s| s.q[4] = f64::NAN),
+        ("qd", |s| s.qd[11] = f64::NAN),
+        ("tau_applied", |s| s.tau_applied[0] = f64::NAN),
+    ];
+    for k in 0..600 {
+        t += DT;
+        let state = standing_state(&model, &s, t);
+        if k % 50 == 25 {
+            let held = a.last_output().clone();
+            for (field, spoil) in spoilers {
+                let mut bad = state;
+                spoil(&mut bad);
+                match a.step(&bad) {
+                    Err(LocomotionError::InvalidMeasurement { field: f, .. }) => {
+                        assert_eq!(f, field)
+                    }
+                    other => panic!("{field}: expected an invalid measurement, got {other:?}"),
+                }
+                assert!(
+                    same_output(a.last_output(), &held),
+                    "{field} changed the output"
+                );
+            }
+            // Time not after the last tick's.
+            let mut stale = state;
+            stale.time_s = t - DT;
+            assert!(matches!(
+                a.step(&stale),
+                Err(LocomotionError::TimeNotIncreasing { .. })
+            ));
+            let mut unnormalised = state;
+            unnormalised.R_WB =
+                UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(2.0, 0.0, 0.0, 0.0));
+            assert!(matches!(
+                a.step(&unnormalised),
+                Err(LocomotionError::InvalidMeasurement { field: "R_WB", .. })
+            ));
+            assert!(same_output(a.last_output(), &held));
+        }
+        let oa = a.step(&state).unwrap().clone();
+        let ob = b.step(&state).unwrap().clone();
+        assert!(
+            same_output(&oa, &ob),
+            "tick {k}: the bad samples changed the layer"
+        );
+    }
+    assert_ne!(
+        a.phase(),
+        PhaseKind::Settling,
+        "the script never left settling"
+    );
+}
+
+/// A tick allocates nothing beyond what clarabel allocates inside its solves (its solve
+/// timer): through settling, COM shift, swing and touching, allocations per tick stay
+/// within those of the SOCPs the tick solved.
+#[test]
+fn a_tick_allocates_nothing_of_its_own() {
+    // What one clarabel solve allocates, measured on a bare stance solve.
+    let model = RobotModel::quadruped().unwrap();
+    let mut solver = StanceForceSolver::new(StanceForceSettings::default()).unwrap();
+    let cone = FrictionCone::new(Vector3::z(), 0.7, 0.0).unwrap();
+    let mut contacts = [None; 4];
+    for (i, (x, y)) in [(0.38, 0.22), (0.38, -0.22), (-0.38, 0.22), (-0.38, -0.22)]
+        .into_iter()
+        .enumerate()
+    {
+        contacts[i] = Some(StanceContact {
+            p_WF: Vector3::new(x, y, 0.0),
+            cone,
+        });
+    }
+    let problem = StanceProblem {
+        contacts,
+        p_WCom: Vector3::new(0.0, 0.0, 0.45),
+        wrench_des: Vector6::new(0.0, 0.0, model.total_mass() * 9.81, 0.0, 0.0, 0.0),
+        external: &[],
+        tracking: Tracking::LeastSquares,
+    };
+    solver.solve(&problem).unwrap();
+    COUNTING.with(|c| c.set(true));
+    let before = ALLOCS.load(Ordering::SeqCst);
+    solver.solve(&problem).unwrap();
+    let per_solve = ALLOCS.load(Ordering::SeqCst) - before;
+    COUNTING.with(|c| c.set(false));
+    println!("one clarabel solve allocates {per_solve} times");
+
+    let (file, _) = robot("quadruped.toml");
+    let s = resolved(&file, &model, None);
+    let mut crawl = new_crawl(&file, &model, None);
+    let mut t = 0.0;
+    let mut phases = std::collections::BTreeSet::new();
+    let mut worst_excess = 0i64;
+    for k in 0..1200 {
+        t += DT;
+        let state = standing_state(&model, &s, t);
+        COUNTING.with(|c| c.set(k > 0));
+        let before = ALLOCS.load(Ordering::SeqCst);
+        let out = crawl.step(&state).unwrap();
+        let n = ALLOCS.load(Ordering::SeqCst) - before;
+        COUNTING.with(|c| c.set(false));
+        let solves = 1 + out.extra_solves as usize;
+        if n > solves * per_solve {
+            println!(
+                "tick {k} ({:?}): {n} allocations for {solves} solves",
+                out.phase
+            );
+        }
+        worst_excess = worst_excess.max(n as i64 - (solves * per_solve) as i64);
+        phases.insert(format!("{:?}", out.phase));
+    }
+    println!("phases covered: {phases:?}");
+    for p in ["Settling", "ComShift", "Swinging", "Touching"] {
+        assert!(phases.contains(p), "the script never reached {p}");
+    }
+    assert!(
+        worst_excess <= 0,
+        "a tick allocated {worst_excess} times more than its SOCPs"
+    );
+}
+
+/// The gait of the crate's robot comes from its robot file; the compact robot's, whose file
+/// overrides nothing, from its URDF: feet under the hips, body height 0.76 of the reach
+/// below the hips, stride a quarter of the stance, a standing pose that puts the feet
+/// there, gains scaled by mass and inertia.
+#[test]
+fn the_gait_is_derived_from_the_model() {
+    let (qfile, qmodel) = robot("quadruped.toml");
+    let q = resolved(&qfile, &qmodel, None);
+    assert!((q.gait.body_height_m - 0.44).abs() < 1e-12);
+    assert!((q.gait.stride_m - 0.191).abs() < 1e-12);
+    assert!((q.scale.mass_ratio - 1.0).abs() < 1e-12);
+    assert!((q.scale.length_ratio - 1.0).abs() < 1e-12);
+    for k in 0..3 {
+        assert!((q.scale.inertia_ratio[k] - 1.0).abs() < 1e-9);
+    }
+    assert_eq!(
+        q.controller,
+        haptic_foothold::wbc::ControllerSettings::default()
+    );
+
+    let (cfile, cmodel) = robot("compact.toml");
+    assert_eq!(
+        cfile.gait,
+        GaitOverrides::default(),
+        "compact.toml overrides nothing"
+    );
+    let c = resolved(&cfile, &cmodel, None);
+    let facts = RobotFacts::of(&cmodel).unwrap();
+    assert!(facts.mass_kg > 12.0 && facts.mass_kg < 15.0);
+    let h = c.gait.body_height_m;
+    assert!(
+        h > facts.hip_depth_m + 0.7 * facts.reach_m && h < facts.hip_depth_m + 0.8 * facts.reach_m,
+        "body height {h}"
+    );
+    for (i, f) in c.gait.nominal_feet_B.iter().enumerate() {
+        assert_eq!(*f, facts.feet_under_hips_B[i]);
+    }
+    let length = c.gait.nominal_feet_B[0][0] - c.gait.nominal_feet_B[2][0];
+    assert!((c.gait.stride_m - 0.25 * length).abs() < 1e-9);
+    // The standing pose puts the feet where the gait wants them, within the joint limits.
+    let mut data = cmodel.make_data();
+    let qs = SVector::<f64, 12>::from_column_slice(&c.gait.standing_q);
+    cmodel
+        .update(
+            &mut data,
+            &Vector3::zeros(),
+            &UnitQuaternion::identity(),
+            &qs,
+        )
+        .unwrap();
+    for leg in Leg::ALL {
+        let p = data.foot_position(leg);
+        let want = c.gait.nominal_feet_B[leg.index()];
+        assert!((p - Vector3::new(want[0], want[1], -h)).norm() < 1e-6);
+        for k in 0..3 {
+            let j = &cmodel.leg(leg).joints[k];
+            let v = qs[3 * leg.index() + k];
+            assert!(v >= j.lower_rad && v <= j.upper_rad);
+        }
+    }
+    let m = c.scale.mass_ratio;
+    assert!((m - facts.mass_kg / 35.0).abs() < 1e-9);
+    let d = haptic_foothold::wbc::ControllerSettings::default();
+    assert!((c.controller.kp_linear[2] - d.kp_linear[2] * m).abs() < 1e-9);
+    assert!((c.controller.kp_angular[0] - d.kp_angular[0] * c.scale.inertia_ratio[0]).abs() < 1e-9);
+    assert!((c.explorer.detector.force_threshold_n - 8.0 * m).abs() < 1e-9);
+}
+
+/// Settings the robot cannot honour are refused with the key and the limit.
+#[test]
+fn unhonourable_settings_name_the_key_and_the_limit() {
+    for name in ["quadruped.toml", "compact.toml"] {
+        let (file, model) = robot(name);
+        let facts = RobotFacts::of(&model).unwrap();
+        let mut s = LocomotionSettings::default();
+        s.gait.body_height_m = Some(1.0);
+        match s.resolve(&model, &file.gait) {
+            Err(LocomotionError::Unhonourable { key, limit, .. }) => {
+                assert_eq!(key, "gait.body_height_m");
+                assert!(limit.contains(&format!("{:.3}", facts.max_body_height_m())));
+            }
+            other => panic!("{name}: {other:?}"),
+        }
+        let mut s = LocomotionSettings::default();
+        let mut c = haptic_foothold::wbc::ControllerSettings::default();
+        c.stance.max_normal_force_n = facts.mass_kg * 9.81 / 3.0 - 1.0;
+        s.controller = Some(c);
+        match s.resolve(&model, &file.gait) {
+            Err(LocomotionError::Unhonourable { key, .. }) => {
+                assert_eq!(key, "controller.stance.max_normal_force_n")
+            }
+            other => panic!("{name}: {other:?}"),
+        }
+        let mut s = LocomotionSettings::default();
+        s.gait.com_margin_m = Some(0.45);
+        match s.resolve(&model, &file.gait) {
+            Err(LocomotionError::Unhonourable { key, .. }) => assert_eq!(key, "gait.com_margin_m"),
+            other => panic!("{name}: {other:?}"),
+        }
+        let mut s = LocomotionSettings::default();
+        s.gait.nominal_feet_B = Some([[2.0, 0.5], [2.0, -0.5], [-2.0, 0.5], [-2.0, -0.5]]);
+        match s.resolve(&model, &file.gait) {
+            Err(LocomotionError::Unhonourable { key, .. }) => {
+                assert_eq!(key, "gait.nominal_feet_B")
+            }
+            other => panic!("{name}: {other:?}"),
+        }
+        let s = LocomotionSettings {
+            judge_solves_per_tick: 0,
+            ..Default::default()
+        };
+        assert!(matches!(
+            s.resolve(&model, &file.gait),
+            Err(LocomotionError::OutOfRange {
+                what: "judge_solves_per_tick",
+                ..
+            })
+        ));
+    }
+}

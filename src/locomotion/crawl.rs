@@ -673,11 +673,9 @@ impl HapticCrawl {
             }
             Phase::Recall { hover } => {
                 let leg = self.current_step()?.leg;
-                let Some(decision) = self.plugin.poll(self.settings.judge_solves_per_tick)? else {
-                    self.output.extra_solves += self.settings.judge_solves_per_tick;
+                let Some(decision) = self.poll_plugin()? else {
                     return Ok(false);
                 };
-                self.output.extra_solves += 1;
                 match decision {
                     Decision::Reused(cone) | Decision::Accepted(cone) => {
                         let clearance = self.settings.gait.swing_clearance_m;
@@ -732,11 +730,9 @@ impl HapticCrawl {
             }
             Phase::Judge { estimate } => {
                 let leg = self.current_step()?.leg;
-                let Some(decision) = self.plugin.poll(self.settings.judge_solves_per_tick)? else {
-                    self.output.extra_solves += self.settings.judge_solves_per_tick;
+                let Some(decision) = self.poll_plugin()? else {
                     return Ok(false);
                 };
-                self.output.extra_solves += 1;
                 match decision {
                     Decision::Accepted(cone) | Decision::Reused(cone) => {
                         // The touches and slides leave the foot off the foothold's centre:
@@ -792,6 +788,20 @@ impl HapticCrawl {
                 Ok(false)
             }
         }
+    }
+
+    /// One poll of the plugin's pending judgement, counting the SOCPs it solved.
+    fn poll_plugin(&mut self) -> Result<Option<Decision>> {
+        let before = self.plugin.pending_solves().unwrap_or(0);
+        let decision = self.plugin.poll(self.settings.judge_solves_per_tick)?;
+        let after = self.plugin.pending_solves().unwrap_or(0);
+        // The bound of solves left drops by what this poll solved (an early verdict drops
+        // it further: then at least one was solved when any was left).
+        let solved = before
+            .saturating_sub(after)
+            .min(self.settings.judge_solves_per_tick);
+        self.output.extra_solves += solved.max(u32::from(before > 0));
+        Ok(decision)
     }
 
     fn current_step(&self) -> Result<PlannedStep> {

@@ -16,7 +16,7 @@
 //! - [`stand`]: a standing configuration on the terrain from the model's kinematics.
 //! - [`probe`]: [`FootProbe`], one pushed sphere foot, the friction test rig.
 //! - [`exploration`]: scripted exploration trials around the layer's probe driver.
-//! - [`walk`]: the wedge walk, a short driver loop around the
+//! - [`walk`](mod@walk): the wedge walk, a short driver loop around the
 //!   [`HapticCrawl`](crate::locomotion::HapticCrawl).
 //!
 //! rapier speaks glam; the conversions live in one private module (`math`), so

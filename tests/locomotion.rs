@@ -486,3 +486,56 @@ fn unhonourable_settings_name_the_key_and_the_limit() {
         ));
     }
 }
+
+/// A landing that finds no ground within the landing depth rejects the foothold
+/// (`NoContact`) and swings to the next shift instead of stopping the walk.
+#[test]
+fn a_landing_without_ground_tries_the_next_shift() {
+    let (file, model) = robot("quadruped.toml");
+    let s = resolved(&file, &model, Some(0.7));
+    let mut crawl = new_crawl(&file, &model, Some(0.7));
+    let mut t = 0.0;
+    let mut landing_ticks = 0usize;
+    let mut rejected = None;
+    let mut after = Vec::new();
+    for _ in 0..6000 {
+        t += DT;
+        // Never pressing: the torques are the legs' gravity compensation, so every foot's
+        // residual force reads zero.
+        let mut state = standing_state(&model, &s, t);
+        for leg in Leg::ALL {
+            pressing(&model, &mut state, leg, Vector3::zeros());
+        }
+        let out = crawl.step(&state).unwrap();
+        if out.phase == PhaseKind::Landing && rejected.is_none() {
+            landing_ticks += 1;
+        }
+        for e in &out.events {
+            if let Event::FootholdDecided(r) = e
+                && r.decision == FootholdDecision::Rejected
+                && rejected.is_none()
+            {
+                rejected = Some(*r);
+            }
+            assert!(!matches!(e, Event::StepDone { .. }), "stood on no ground");
+        }
+        if rejected.is_some() {
+            after.push(out.phase);
+            if after.len() > 3 {
+                break;
+            }
+        }
+    }
+    let r = rejected.expect("no rejection after the landing depth");
+    assert_eq!(
+        r.reason,
+        Some(haptic_foothold::planning::RejectReason::NoContact)
+    );
+    // It descended for the landing depth at the landing speed, then swung to a shift.
+    let expected = s.gait.max_landing_depth_m / s.gait.landing_speed_mps / DT;
+    assert!(
+        (landing_ticks as f64 - expected).abs() <= 3.0,
+        "{landing_ticks} landing ticks, expected {expected:.0}"
+    );
+    assert!(after.contains(&PhaseKind::Swinging), "{after:?}");
+}

@@ -99,7 +99,8 @@ pub enum StopReason {
         /// Shifts tried.
         shifts: u32,
     },
-    /// A landing found no ground within the landing depth.
+    /// The fallback's landing found no ground within the landing depth (a landing on any
+    /// other foothold that finds none rejects it and tries the next shift).
     NoGround {
         /// The leg.
         leg: Leg,
@@ -776,8 +777,24 @@ impl HapticCrawl {
                     return Ok(true);
                 }
                 if depth > g.max_landing_depth_m {
-                    self.stop_with(StopReason::NoGround { leg });
-                    return Ok(false);
+                    // No ground where it was expected: the foothold is rejected and the
+                    // next shift tried (a failed fallback ends the walk: it was the last).
+                    if matches!(purpose, Landing::Fallback(_)) {
+                        self.stop_with(StopReason::NoGround { leg });
+                        return Ok(false);
+                    }
+                    let position_W = *self.data.foot_position(leg);
+                    self.record(FootholdRecord {
+                        leg,
+                        decision: FootholdDecision::Rejected,
+                        reason: Some(RejectReason::NoContact),
+                        position_W,
+                        cone: None,
+                        estimate: None,
+                        time_s: t,
+                    });
+                    self.next_alternative(RejectReason::NoContact, t)?;
+                    return Ok(true);
                 }
                 self.legs[leg.index()] = LegCommand::Swing(SwingCommand::impedance(
                     start - Vector3::z() * depth,

@@ -460,3 +460,43 @@ fn bad_inputs_are_typed_errors_and_leave_the_solver_usable() {
         Err(WbcError::NonFinite { what: "tol_gap" })
     ));
 }
+
+/// The cap-only solver (one force block) gives the whole-ramp solver's cap wherever the
+/// stance holds at `s = 0` — the check the locomotion layer makes first, with the
+/// exact-wrench stance SOCP — and a positive cap for stances that only hold with the
+/// probe's push (which the whole-ramp solver reports as infeasible).
+#[test]
+fn the_cap_only_solver_agrees_where_the_stance_holds_without_the_probe() {
+    let model = RobotModel::quadruped().unwrap();
+    let settings = StanceForceSettings::default();
+    let mut ramp = ProbeCapSolver::new(settings.clone()).unwrap();
+    let mut cap_only = ProbeCapSolver::at_cap_only(settings.clone()).unwrap();
+    let mut reference = StanceForceSolver::new(settings).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (mut compared, mut push_only, mut worst) = (0, 0, 0.0f64);
+    for trial in 0..600 {
+        let case = random_case(&mut rng, &model, 1.0);
+        let holds_at_zero = case.feasible(&mut reference, 0.0);
+        match (ramp.max_normal_force(&case.problem()), holds_at_zero) {
+            (Ok(a), true) => {
+                let b = cap_only.max_normal_force(&case.problem()).unwrap();
+                worst = worst.max((a - b).abs());
+                assert!(
+                    (a - b).abs() < 1e-3,
+                    "trial {trial}: ramp {a} N, cap only {b} N"
+                );
+                compared += 1;
+            }
+            (Err(WbcError::Infeasible { .. }), false) => {
+                if cap_only.max_normal_force(&case.problem()).is_ok() {
+                    push_only += 1;
+                }
+            }
+            (other, holds) => {
+                panic!("trial {trial}: ramp {other:?} with s = 0 feasible: {holds}")
+            }
+        }
+    }
+    println!("compared {compared}, worst {worst:.2e} N, push-only stances {push_only}");
+    assert!(compared > 400 && push_only > 0);
+}

@@ -10,12 +10,15 @@
 //!
 //! **The slide force cap, in bounded work per tick.** When the explorer starts settling
 //! before a slide, the driver holds it settling ([`Explorer::hold_settling`]) and runs one
-//! SOCP per tick: for each of the four slide directions `±t1, ±t2` of the surface frame,
-//! the largest normal force `s` with which the probe may press at the next slide's ratio
-//! while the stance forces stay in their cones, with the whole ramp `[0, s]` feasible
-//! ([`ProbeCapSolver`], one SOCP maximising `s`). The cap is the smallest of the four
-//! times [`ProbeSettings::normal_force_safety`]; then the slide may start. Four solves,
-//! four ticks (10 ms at 400 Hz), within the explorer's 25 ms settling.
+//! SOCP per tick: first whether the stance holds the robot without the probe (an
+//! exact-wrench [`StanceForceSolver`] solve), then, for each of the four slide directions
+//! `±t1, ±t2` of the surface frame, the largest normal force `s` with which the probe may
+//! press at the next slide's ratio while the stance forces stay in their cones
+//! ([`ProbeCapSolver::at_cap_only`], one 13-variable SOCP maximising `s`; with `s = 0`
+//! feasible the whole ramp `[0, s]` is, by convexity). The cap is the smallest of the four
+//! times [`ProbeSettings::normal_force_safety`]; then the slide may start. Five solves,
+//! five ticks (12.5 ms at 400 Hz), within the explorer's 25 ms settling; each about the
+//! cost of the controller's own SOCP.
 
 use nalgebra::{Matrix3, Unit, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -29,7 +32,7 @@ use crate::validate::in_range;
 use crate::wbc::model::STANDARD_GRAVITY;
 use crate::wbc::{
     Leg, LegCommand, ProbeCapProblem, ProbeCapSolver, RobotData, RobotModel, RobotState,
-    StanceContact, StanceForceSettings, SwingCommand,
+    StanceContact, StanceForceSettings, StanceForceSolver, StanceProblem, SwingCommand,
 };
 
 /// Settings of a probing leg's driver.
@@ -109,7 +112,7 @@ struct CapJob {
     normal_W: Unit<Vector3<f64>>,
     dirs: [Unit<Vector3<f64>>; 4],
     ratio: f64,
-    /// The next slide direction to solve for.
+    /// 0: the stance without the probe; `1..=4`: the slide directions.
     next: usize,
     best_n: f64,
 }
@@ -122,6 +125,7 @@ pub struct ProbeDriver {
     settings: ProbeSettings,
     explorer: Explorer,
     cap_solver: ProbeCapSolver,
+    stance_solver: StanceForceSolver,
     job: Option<CapJob>,
     was_settling: bool,
     min_cap_n: f64,
@@ -148,7 +152,8 @@ impl ProbeDriver {
             leg,
             settings,
             explorer: Explorer::new(explorer)?,
-            cap_solver: ProbeCapSolver::new(stance)?,
+            cap_solver: ProbeCapSolver::at_cap_only(stance.clone())?,
+            stance_solver: StanceForceSolver::new(stance)?,
             job: None,
             was_settling: false,
             min_cap_n: f64::INFINITY,
@@ -275,22 +280,39 @@ impl ProbeDriver {
         };
         let weight = Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0);
         let max = self.explorer.settings().slide.max_normal_force_n;
-        let problem = ProbeCapProblem {
-            contacts: job.contacts,
-            p_WCom: job.p_WCom,
-            wrench_des: weight,
-            p_W: job.p_W,
-            normal_W: job.normal_W,
-            slide_dir_W: job.dirs[job.next],
-            ratio: job.ratio,
-            max_normal_force_n: max,
-            other_external: &[],
+        let finished = if job.next == 0 {
+            // Does the stance hold the robot without the probe at all?
+            let problem = StanceProblem {
+                contacts: job.contacts,
+                p_WCom: job.p_WCom,
+                wrench_des: weight,
+                external: &[],
+                tracking: crate::wbc::Tracking::Exact,
+            };
+            if self.stance_solver.solve(&problem).is_err() {
+                // Not even without the probe: press as lightly as the explorer allows.
+                job.best_n = 0.0;
+                true
+            } else {
+                false
+            }
+        } else {
+            let problem = ProbeCapProblem {
+                contacts: job.contacts,
+                p_WCom: job.p_WCom,
+                wrench_des: weight,
+                p_W: job.p_W,
+                normal_W: job.normal_W,
+                slide_dir_W: job.dirs[job.next - 1],
+                ratio: job.ratio,
+                max_normal_force_n: max,
+                other_external: &[],
+            };
+            // An error (no force of the slide can be held): press as lightly as allowed.
+            let s = self.cap_solver.max_normal_force(&problem).unwrap_or(0.0);
+            job.best_n = job.best_n.min(s);
+            job.next == job.dirs.len() || job.best_n <= 0.0
         };
-        // An error: the stance cannot hold the robot even without the probe (or with the
-        // whole ramp up to any force): press as lightly as the explorer allows.
-        let s = self.cap_solver.max_normal_force(&problem).unwrap_or(0.0);
-        job.best_n = job.best_n.min(s);
-        let finished = job.next + 1 == job.dirs.len() || job.best_n <= 0.0;
         job.next += 1;
         if finished {
             let cap = (job.best_n.min(max) * self.settings.normal_force_safety).max(1.0);

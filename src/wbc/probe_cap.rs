@@ -98,19 +98,46 @@ pub struct ProbeCapProblem<'a> {
     pub other_external: &'a [ExternalForce],
 }
 
-/// Number of unknowns: `f⁰` (12), `f¹` (12), `s`.
-const NUM_VARS: usize = 25;
-/// Column of `s`.
-const S_COL: usize = 24;
-/// Equality rows: 6 per block.
-const EQ_ROWS: usize = 12;
-/// Normal-force bound rows: 2 per foot per block.
-const BOUND_ROW0: usize = EQ_ROWS;
-/// The two bound rows of `s`: `s <= s_max`, `-s <= 0`.
-const S_ROW0: usize = BOUND_ROW0 + 16;
-/// First row of the pyramid faces (4 per foot per block) or of the cones (3 per foot
-/// per block).
-const FACE_ROW0: usize = S_ROW0 + 2;
+/// The rows and columns of the SOCP for `blocks` force blocks (2: `f⁰` and `f¹`, the whole
+/// ramp; 1: `f¹` alone, the cap only): unknowns `[f⁰; f¹; s]`, rows: the equalities (6 per
+/// block), the normal-force bounds (2 per foot per block), the two bounds of `s`, then the
+/// cones (3 per foot per block) or pyramid faces (4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Layout {
+    blocks: usize,
+}
+
+impl Layout {
+    const fn num_vars(self) -> usize {
+        12 * self.blocks + 1
+    }
+    const fn s_col(self) -> usize {
+        12 * self.blocks
+    }
+    const fn eq_rows(self) -> usize {
+        6 * self.blocks
+    }
+    const fn bound_row0(self) -> usize {
+        self.eq_rows()
+    }
+    const fn s_row0(self) -> usize {
+        self.bound_row0() + 8 * self.blocks
+    }
+    const fn face_row0(self) -> usize {
+        self.s_row0() + 2
+    }
+    /// The block that carries the probe's force (the last).
+    const fn cap_block(self) -> usize {
+        self.blocks - 1
+    }
+    fn num_rows(self, model: FrictionModel) -> usize {
+        match model {
+            FrictionModel::Cone => self.face_row0() + 12 * self.blocks,
+            FrictionModel::InscribedPyramid => self.face_row0() + 16 * self.blocks,
+        }
+    }
+}
+
 /// Upper normal-force bound of a swing foot's (decoupled) rows, N.
 const SWING_MAX_NORMAL_FORCE_N: f64 = 1.0;
 /// Tolerance of the unit length and orthogonality of the probe's directions.
@@ -159,6 +186,7 @@ pub struct ProbeCapSolver {
     solver: DefaultSolver<f64>,
     a: CscLayout,
     b: Vec<f64>,
+    layout: Layout,
 }
 
 impl std::fmt::Debug for ProbeCapSolver {
@@ -171,16 +199,9 @@ impl std::fmt::Debug for ProbeCapSolver {
     }
 }
 
-fn num_rows(model: FrictionModel) -> usize {
-    match model {
-        FrictionModel::Cone => FACE_ROW0 + 24,
-        FrictionModel::InscribedPyramid => FACE_ROW0 + 32,
-    }
-}
-
 /// Emits the entries of `A` (always the same pattern, in the same order).
-fn emit_A(model: FrictionModel, v: &Values, e: &mut Emitter<'_>) {
-    for block in 0..2 {
+fn emit_A(l: Layout, model: FrictionModel, v: &Values, e: &mut Emitter<'_>) {
+    for block in 0..l.blocks {
         let eq = 6 * block;
         for i in 0..4 {
             let col = 12 * block + 3 * i;
@@ -196,14 +217,14 @@ fn emit_A(model: FrictionModel, v: &Values, e: &mut Emitter<'_>) {
             e.push(eq + 3, col + 2, r.y * on);
             e.push(eq + 4, col + 2, -r.x * on);
             // Bounds: n·f <= f_max, -n·f <= -f_min.
-            let brow = BOUND_ROW0 + 8 * block + 2 * i;
+            let brow = l.bound_row0() + 8 * block + 2 * i;
             for c in 0..3 {
                 e.push(brow, col + c, v.n[i][c]);
                 e.push(brow + 1, col + c, -v.n[i][c]);
             }
             match model {
                 FrictionModel::Cone => {
-                    let row = FACE_ROW0 + 12 * block + 3 * i;
+                    let row = l.face_row0() + 12 * block + 3 * i;
                     for c in 0..3 {
                         e.push(row, col + c, -v.mu[i] * v.n[i][c]);
                         e.push(row + 1, col + c, -v.t1[i][c]);
@@ -211,7 +232,7 @@ fn emit_A(model: FrictionModel, v: &Values, e: &mut Emitter<'_>) {
                     }
                 }
                 FrictionModel::InscribedPyramid => {
-                    let row = FACE_ROW0 + 16 * block + 4 * i;
+                    let row = l.face_row0() + 16 * block + 4 * i;
                     let k = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2;
                     for c in 0..3 {
                         let kn = k * v.n[i][c];
@@ -226,19 +247,20 @@ fn emit_A(model: FrictionModel, v: &Values, e: &mut Emitter<'_>) {
     }
     // The probe's column: its wrench in the cap block's equality rows, and its bounds.
     for k in 0..6 {
-        e.push(6 + k, S_COL, v.g[k]);
+        e.push(6 * l.cap_block() + k, l.s_col(), v.g[k]);
     }
-    e.push(S_ROW0, S_COL, 1.0);
-    e.push(S_ROW0 + 1, S_COL, -1.0);
+    e.push(l.s_row0(), l.s_col(), 1.0);
+    e.push(l.s_row0() + 1, l.s_col(), -1.0);
 }
 
 /// Writes `b`.
-fn fill_b(settings: &StanceForceSettings, v: &Values, b: &mut [f64]) {
-    for k in 0..6 {
-        b[k] = v.w[k];
-        b[6 + k] = v.w[k];
+fn fill_b(l: Layout, settings: &StanceForceSettings, v: &Values, b: &mut [f64]) {
+    for block in 0..l.blocks {
+        for k in 0..6 {
+            b[6 * block + k] = v.w[k];
+        }
     }
-    for block in 0..2 {
+    for block in 0..l.blocks {
         for i in 0..4 {
             // A swing foot: `0 <= n·f <= 1 N` (see the stance-force SOCP: a bound
             // `n·f <= 0` would leave the feasible set without interior).
@@ -247,14 +269,14 @@ fn fill_b(settings: &StanceForceSettings, v: &Values, b: &mut [f64]) {
             } else {
                 (0.0, SWING_MAX_NORMAL_FORCE_N)
             };
-            let row = BOUND_ROW0 + 8 * block + 2 * i;
+            let row = l.bound_row0() + 8 * block + 2 * i;
             b[row] = hi;
             b[row + 1] = -lo;
         }
     }
-    b[S_ROW0] = v.s_max;
-    b[S_ROW0 + 1] = 0.0;
-    for x in b.iter_mut().skip(FACE_ROW0) {
+    b[l.s_row0()] = v.s_max;
+    b[l.s_row0() + 1] = 0.0;
+    for x in b.iter_mut().skip(l.face_row0()) {
         *x = 0.0;
     }
 }
@@ -273,37 +295,61 @@ impl ProbeCapSolver {
     /// # Errors
     /// The errors of [`StanceForceSettings::validate`], or [`WbcError::SolverSetup`].
     pub fn new(settings: StanceForceSettings) -> Result<Self> {
+        Self::with_layout(settings, Layout { blocks: 2 })
+    }
+
+    /// A solver for the cap alone: the largest `s` at which the stance holds, without the
+    /// `f⁰` block (13 unknowns instead of 25, about half the work). Exact when the caller
+    /// has checked that the stance holds at `s = 0` (e.g. an exact-wrench
+    /// [`super::StanceForceSolver`] solve without the probe): the feasible set of `s` is an
+    /// interval, so the whole ramp `[0, s]` is then feasible. A stance that only holds with
+    /// the probe's push is *not* reported by this solver.
+    ///
+    /// # Errors
+    /// As [`ProbeCapSolver::new`].
+    pub fn at_cap_only(settings: StanceForceSettings) -> Result<Self> {
+        Self::with_layout(settings, Layout { blocks: 1 })
+    }
+
+    fn with_layout(settings: StanceForceSettings, l: Layout) -> Result<Self> {
         settings.validate()?;
-        let m = num_rows(settings.friction_model);
+        let m = l.num_rows(settings.friction_model);
         let v = Values::nominal();
         let mut rec = Emitter::Record(Vec::new());
-        emit_A(settings.friction_model, &v, &mut rec);
+        emit_A(l, settings.friction_model, &v, &mut rec);
         let entries = match rec {
             Emitter::Record(e) => e,
             Emitter::Write { .. } => Vec::new(),
         };
-        let (A, a) = CscLayout::build(m, NUM_VARS, &entries);
+        let n = l.num_vars();
+        let (A, a) = CscLayout::build(m, n, &entries);
         let mut b = vec![0.0; m];
-        fill_b(&settings, &v, &mut b);
-        // P: eps on f⁰ only (upper triangle: diagonal only).
+        fill_b(l, &settings, &v, &mut b);
+        // P: eps on f⁰ only (upper triangle: diagonal only); none for the cap alone (a
+        // regulariser on f¹ would trade s against force size).
         let eps = settings.regularization;
+        let reg = if l.blocks == 2 { 12 } else { 0 };
         let P = CscMatrix::new(
-            NUM_VARS,
-            NUM_VARS,
-            (0..=NUM_VARS).map(|k| k.min(12)).collect(),
-            (0..12).collect(),
-            vec![eps; 12],
+            n,
+            n,
+            (0..=n).map(|k| k.min(reg)).collect(),
+            (0..reg).collect(),
+            vec![eps; reg],
         );
-        let mut q = vec![0.0; NUM_VARS];
-        q[S_COL] = -1.0;
-        let mut cones = vec![SupportedConeT::ZeroConeT(EQ_ROWS)];
+        let mut q = vec![0.0; n];
+        q[l.s_col()] = -1.0;
+        let mut cones = vec![SupportedConeT::ZeroConeT(l.eq_rows())];
+        let bounds = 8 * l.blocks + 2;
         match settings.friction_model {
             FrictionModel::Cone => {
-                cones.push(SupportedConeT::NonnegativeConeT(18));
-                cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(3), 8));
+                cones.push(SupportedConeT::NonnegativeConeT(bounds));
+                cones.extend(std::iter::repeat_n(
+                    SupportedConeT::SecondOrderConeT(3),
+                    4 * l.blocks,
+                ));
             }
             FrictionModel::InscribedPyramid => {
-                cones.push(SupportedConeT::NonnegativeConeT(18 + 32));
+                cones.push(SupportedConeT::NonnegativeConeT(bounds + 16 * l.blocks));
             }
         }
         let cs: DefaultSettings<f64> = DefaultSettingsBuilder::default()
@@ -332,6 +378,7 @@ impl ProbeCapSolver {
             solver,
             a,
             b,
+            layout: l,
         })
     }
 
@@ -373,14 +420,15 @@ impl ProbeCapSolver {
             _ => return Err(WbcError::SolverFailed { status }),
         }
         let x = &self.solver.solution.x;
-        let s_raw = x[S_COL];
+        let l = self.layout;
+        let s_raw = x[l.s_col()];
         if !s_raw.is_finite() {
             return Err(WbcError::SolverFailed { status });
         }
         let s = s_raw.clamp(0.0, v.s_max);
         let mut violation: f64 = 0.0;
         let mut residual: f64 = 0.0;
-        for block in 0..2 {
+        for block in 0..l.blocks {
             let mut wrench = Vector6::zeros();
             for i in 0..4 {
                 if !v.stance[i] {
@@ -395,7 +443,7 @@ impl ProbeCapSolver {
                 wrench.fixed_rows_mut::<3>(0).add_assign(&f);
                 wrench.fixed_rows_mut::<3>(3).add_assign(&v.r[i].cross(&f));
             }
-            if block == 1 {
+            if block == l.cap_block() {
                 wrench += v.g * s;
             }
             let rel = (wrench - v.w).norm() / v.w.norm().max(1.0);
@@ -497,7 +545,7 @@ impl ProbeCapSolver {
     /// Writes the values into the solver and solves.
     fn solve(&mut self, v: &Values) -> Result<SolverStatus> {
         let mut w = self.a.writer();
-        emit_A(self.settings.friction_model, v, &mut w);
+        emit_A(self.layout, self.settings.friction_model, v, &mut w);
         let count = w.count();
         if count != self.a.len() {
             return Err(WbcError::SolverSetup {
@@ -507,7 +555,7 @@ impl ProbeCapSolver {
                 ),
             });
         }
-        fill_b(&self.settings, v, &mut self.b);
+        fill_b(self.layout, &self.settings, v, &mut self.b);
         let err = |e: clarabel::solver::DataUpdateError| WbcError::SolverSetup {
             message: e.to_string(),
         };

@@ -126,7 +126,7 @@ fn line(r: &WalkFoothold) -> String {
         "{:>7.2} s  {}  {:<8} at ({:5.2}, {:5.2})  n* ({:+.3}, {:+.3}, {:.3}) n ({:+.3}, {:+.3}, {:.3})  mu* {:.2} mu {:.3}  touches {:2} slides {:2}{}",
         r.time_s,
         r.leg.short_name(),
-        format!("{:?}", r.decision),
+        r.decision.name(),
         r.position_W.x,
         r.position_W.y,
         r.normal_true_W.x,

@@ -172,6 +172,7 @@ fn scripted_measurements_drive_settle_shift_swing_land_and_the_next_step() {
             })
             .unwrap();
         assert_eq!(decided.decision, FootholdDecision::Fixed, "{name}");
+        assert_eq!(decided.decision.name(), "fixed");
         assert_eq!(Some(decided.leg), swing_leg, "{name}");
         assert!((decided.cone.unwrap().mu() - 0.7).abs() < 1e-12);
         // The settle lasted its setting, the COM shift its duration.

@@ -66,6 +66,21 @@ pub enum FootholdDecision {
     GivenUp,
 }
 
+impl FootholdDecision {
+    /// The decision's name as in JSON: `accepted`, `reused`, `rejected`,
+    /// `accepted_low_margin`, `fixed`, `given_up`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            FootholdDecision::Accepted => "accepted",
+            FootholdDecision::Reused => "reused",
+            FootholdDecision::Rejected => "rejected",
+            FootholdDecision::AcceptedLowMargin => "accepted_low_margin",
+            FootholdDecision::Fixed => "fixed",
+            FootholdDecision::GivenUp => "given_up",
+        }
+    }
+}
+
 /// One foothold decision.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FootholdRecord {
@@ -75,8 +90,10 @@ pub struct FootholdRecord {
     pub decision: FootholdDecision,
     /// Why it was rejected, if it was.
     pub reason: Option<RejectReason>,
-    /// Where the foot ended (a stance: the landed foot centre; otherwise the planned
-    /// foothold), world, m.
+    /// The foothold, world, m: for a stance the landed foot centre; for a rejected
+    /// exploration the centre of its touches; for a rejection without touches (a recalled
+    /// foothold, a landing that found no ground) the planned foothold or where the foot
+    /// gave up.
     pub position_W: Vector3<f64>,
     /// The cone the foot stands on (accepted, reused, fallback, fixed).
     pub cone: Option<FrictionCone>,

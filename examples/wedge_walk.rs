@@ -60,6 +60,7 @@ struct JsonFoothold<'a> {
     mu_est: f64,
     touches: usize,
     slides: u32,
+    stance_slip_mm: f64,
     x: f64,
     y: f64,
 }
@@ -196,6 +197,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
                 mu_est: r.mu_est,
                 touches: r.touches,
                 slides: r.slides,
+                stance_slip_mm: r.stance_slip_m * 1e3,
                 x: r.position_W.x,
                 y: r.position_W.y,
             })
@@ -224,6 +226,24 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
 }
 
 fn summary(r: &WalkReport, wall_s: f64) {
+    if let Some(worst) = r
+        .footholds
+        .iter()
+        .filter(|f| f.stance_slip_m > 0.0)
+        .max_by(|a, b| a.stance_slip_m.total_cmp(&b.stance_slip_m))
+    {
+        println!(
+            "largest stance slip: {:.3} mm, {} on its {} foothold of {:.2} s at ({:.2}, {:.2}) (mu* {:.2}, mu {:.3})",
+            worst.stance_slip_m * 1e3,
+            worst.leg.short_name(),
+            worst.decision.name(),
+            worst.time_s,
+            worst.position_W.x,
+            worst.position_W.y,
+            worst.mu_true,
+            worst.mu_est
+        );
+    }
     let count = |d: FootholdDecision| r.footholds.iter().filter(|f| f.decision == d).count();
     let over = r
         .footholds

@@ -162,6 +162,9 @@ pub struct WalkFoothold {
     pub slides: u32,
     /// Simulated time of the decision, s.
     pub time_s: f64,
+    /// Largest slip of the foot while it stood on this foothold, m (0 for a foothold it
+    /// did not stand on; evaluation only).
+    pub stance_slip_m: f64,
 }
 
 impl WalkFoothold {
@@ -189,6 +192,7 @@ impl WalkFoothold {
             touches,
             slides,
             time_s: r.time_s,
+            stance_slip_m: 0.0,
         }
     }
 
@@ -282,6 +286,8 @@ pub fn walk(
         footholds: Vec::new(),
     };
     let mut stop: Option<StopReason> = None;
+    // The foothold record each leg stands on (index into the report), for its slip.
+    let mut standing_on: [Option<usize>; 4] = [None; 4];
     while stop.is_none() {
         let state = world.sense();
         let out = crawl.step(&state)?;
@@ -296,7 +302,13 @@ pub fn walk(
                     on_foothold(&f);
                     report.footholds.push(f);
                 }
-                Event::StepDone { leg, .. } => world.restart_contact_episode(*leg),
+                Event::StepDone { leg, .. } => {
+                    world.restart_contact_episode(*leg);
+                    standing_on[leg.index()] = report
+                        .footholds
+                        .iter()
+                        .rposition(|f| f.leg == *leg && f.is_stance());
+                }
                 Event::Stopped(reason) => stop = Some(reason.clone()),
                 _ => {}
             }
@@ -305,8 +317,14 @@ pub fn walk(
         world.step_control_period()?;
         let record = world.record();
         for leg in Leg::ALL {
-            if matches!(legs[leg.index()], LegCommand::Stance(_)) {
-                report.max_stance_slip_m = report.max_stance_slip_m.max(record.slip_m[leg.index()]);
+            let i = leg.index();
+            if matches!(legs[i], LegCommand::Stance(_)) {
+                report.max_stance_slip_m = report.max_stance_slip_m.max(record.slip_m[i]);
+                if let Some(f) = standing_on[i].and_then(|k| report.footholds.get_mut(k)) {
+                    f.stance_slip_m = f.stance_slip_m.max(record.slip_m[i]);
+                }
+            } else {
+                standing_on[i] = None;
             }
         }
         if record.fell {

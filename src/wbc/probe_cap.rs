@@ -61,15 +61,15 @@
 //! solver's feasibility tolerance.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{Unit, Vector3, Vector6};
 
 use super::Leg;
 use super::csc::{CscLayout, Emitter};
 use super::error::{Result, WbcError, finite_all, in_range};
-use super::socp::{ExternalForce, FrictionModel, StanceContact, StanceForceSettings, cone_terms};
+use super::socp::{
+    ExternalForce, FrictionModel, StanceContact, StanceForceSettings, clarabel_solver, cone_terms,
+};
 
 /// One probe-cap problem: the stance, the trunk's wrench, and the probing foot's slide.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -352,27 +352,7 @@ impl ProbeCapSolver {
                 cones.push(SupportedConeT::NonnegativeConeT(bounds + 16 * l.blocks));
             }
         }
-        let cs: DefaultSettings<f64> = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .presolve_enable(false)
-            .input_sparse_dropzeros(false)
-            .tol_gap_abs(settings.tol_gap)
-            .tol_gap_rel(settings.tol_gap)
-            .tol_feas(settings.tol_feas)
-            .max_iter(settings.max_iterations)
-            .build()
-            .map_err(|e| WbcError::SolverSetup {
-                message: e.to_string(),
-            })?;
-        let solver =
-            DefaultSolver::new(&P, &q, &A, &b, &cones, cs).map_err(|e| WbcError::SolverSetup {
-                message: e.to_string(),
-            })?;
-        if !solver.is_data_update_allowed() {
-            return Err(WbcError::SolverSetup {
-                message: "clarabel does not allow data updates".to_string(),
-            });
-        }
+        let solver = clarabel_solver(&settings, &P, &q, &A, &b, &cones)?;
         Ok(Self {
             settings,
             solver,

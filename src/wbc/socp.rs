@@ -356,27 +356,7 @@ impl Qp {
             }
             FrictionModel::InscribedPyramid => cones.push(SupportedConeT::NonnegativeConeT(8 + 16)),
         }
-        let cs: DefaultSettings<f64> = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .presolve_enable(false)
-            .input_sparse_dropzeros(false)
-            .tol_gap_abs(settings.tol_gap)
-            .tol_gap_rel(settings.tol_gap)
-            .tol_feas(settings.tol_feas)
-            .max_iter(settings.max_iterations)
-            .build()
-            .map_err(|e| WbcError::SolverSetup {
-                message: e.to_string(),
-            })?;
-        let solver =
-            DefaultSolver::new(&P, &q, &A, &b, &cones, cs).map_err(|e| WbcError::SolverSetup {
-                message: e.to_string(),
-            })?;
-        if !solver.is_data_update_allowed() {
-            return Err(WbcError::SolverSetup {
-                message: "clarabel does not allow data updates".to_string(),
-            });
-        }
+        let solver = clarabel_solver(settings, &P, &q, &A, &b, &cones)?;
         Ok(Self {
             solver,
             a,
@@ -499,6 +479,43 @@ pub(crate) type ConeTerms = (Vector3<f64>, Vector3<f64>, Vector3<f64>, f64);
 
 /// A stance foot's cone in the solver's terms: normal, the tangents of the cone's surface
 /// frame (world), and the coefficient the mode uses (nominal or shrunk).
+/// A clarabel solver for a problem of fixed sparsity whose values are updated each tick:
+/// verbose and presolve off (so `update_*` may reuse the factorisation), zeros kept in the
+/// pattern, the settings' tolerances and iteration limit. Shared by the stance-force and
+/// probe-cap SOCPs.
+///
+/// # Errors
+/// [`WbcError::SolverSetup`] with clarabel's message.
+pub(crate) fn clarabel_solver(
+    settings: &StanceForceSettings,
+    P: &CscMatrix<f64>,
+    q: &[f64],
+    A: &CscMatrix<f64>,
+    b: &[f64],
+    cones: &[SupportedConeT<f64>],
+) -> Result<DefaultSolver<f64>> {
+    let setup = |e: &dyn std::fmt::Display| WbcError::SolverSetup {
+        message: e.to_string(),
+    };
+    let cs: DefaultSettings<f64> = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .tol_gap_abs(settings.tol_gap)
+        .tol_gap_rel(settings.tol_gap)
+        .tol_feas(settings.tol_feas)
+        .max_iter(settings.max_iterations)
+        .build()
+        .map_err(|e| setup(&e))?;
+    let solver = DefaultSolver::new(P, q, A, b, cones, cs).map_err(|e| setup(&e))?;
+    if !solver.is_data_update_allowed() {
+        return Err(WbcError::SolverSetup {
+            message: "clarabel does not allow data updates".to_string(),
+        });
+    }
+    Ok(solver)
+}
+
 pub(crate) fn cone_terms(mode: ConeMode, leg: Leg, c: &StanceContact) -> Result<ConeTerms> {
     let mu = match mode {
         ConeMode::Nominal => c.cone.mu(),

@@ -18,9 +18,7 @@ use std::time::Instant;
 use criterion::Criterion;
 use haptic_foothold::FrictionCone;
 use haptic_foothold::locomotion::{HapticCrawl, PhaseKind, RobotFile};
-use haptic_foothold::sim::{
-    MonitorSettings, SimSettings, SimWorld, StandingSettings, TerrainSettings, WalkSettings,
-};
+use haptic_foothold::sim::{WalkSettings, walk_world};
 use haptic_foothold::wbc::{Controller, ControllerInput, LegCommand, RobotState, TrunkTarget};
 use nalgebra::Vector3;
 
@@ -44,24 +42,7 @@ fn phase_table() -> Result<(), Box<dyn std::error::Error>> {
         ..Default::default()
     };
     let resolved = settings.resolve(&model, &robot.gait)?;
-    let mut world = SimWorld::new(
-        &model,
-        SimSettings {
-            terrain: TerrainSettings::RandomWedges(settings.terrain.clone()),
-            sensors: settings.sensors.clone(),
-            monitor: MonitorSettings {
-                record_trace: false,
-                ..Default::default()
-            },
-            ..Default::default()
-        },
-    )?;
-    world.stand(&StandingSettings {
-        base_xy_m: settings.terrain.start_center_m,
-        base_height_m: resolved.gait.standing_base_height_m,
-        q_nominal: resolved.gait.standing_q,
-        ..Default::default()
-    })?;
+    let mut world = walk_world(&model, &settings, &resolved)?;
     let cone = FrictionCone::new(Vector3::z(), settings.terrain.start_mu, 0.0)?;
     let goal = Vector3::new(settings.terrain.start_center_m[0] + length, 0.0, 0.0);
     let mut crawl = HapticCrawl::new(&model, resolved, cone, goal)?;

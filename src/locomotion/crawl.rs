@@ -573,7 +573,7 @@ impl HapticCrawl {
     }
 
     /// Progress of the trunk toward the goal since the start, m, and the distance to cover.
-    fn progress(&self, state: &RobotState) -> (f64, f64) {
+    fn progress(&self, p_WB: &Vector3<f64>) -> (f64, f64) {
         let Some(start) = self.start_W else {
             return (0.0, f64::INFINITY);
         };
@@ -582,7 +582,7 @@ impl HapticCrawl {
         if total <= 0.0 {
             return (0.0, 0.0);
         }
-        let moved = (state.p_WB - start).xy();
+        let moved = (p_WB - start).xy();
         (moved.dot(&to_goal) / total, total)
     }
 
@@ -848,7 +848,7 @@ impl HapticCrawl {
     }
 
     fn plan(&mut self, state: &RobotState) -> Result<bool> {
-        let (progress, total) = self.progress(state);
+        let (progress, total) = self.progress(&state.p_WB);
         if progress >= total {
             self.stop_with(StopReason::ReachedGoal);
             return Ok(false);
@@ -1031,21 +1031,7 @@ impl HapticCrawl {
         self.legs[leg.index()] = LegCommand::Stance(cone);
         self.push(Event::StepDone { leg, cone });
         // Progress watchdog: a quarter stride gained toward the goal resets it.
-        let state_progress = match self.start_W {
-            Some(start) => {
-                let to_goal = (self.goal_W - start).xy();
-                let n = to_goal.norm();
-                if n > 0.0 {
-                    (self.data.base_pose().translation.vector - start)
-                        .xy()
-                        .dot(&to_goal)
-                        / n
-                } else {
-                    0.0
-                }
-            }
-            None => 0.0,
-        };
+        let state_progress = self.progress(&self.data.base_pose().translation.vector).0;
         if state_progress >= self.best_progress_m + 0.25 * self.settings.gait.stride_m {
             self.best_progress_m = state_progress;
             self.steps_without_progress = 0;

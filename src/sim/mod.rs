@@ -46,7 +46,7 @@ pub use stand::{StandingSettings, standing_configuration};
 pub use terrain::{
     RandomWedgeSettings, SlopeSettings, SurfaceSample, Terrain, TerrainSettings, TileId, TileSpec,
 };
-pub use walk::{WalkFoothold, WalkReport, WalkSettings, walk};
+pub use walk::{WalkFoothold, WalkReport, WalkSettings, walk, walk_world};
 pub use world::{
     EvaluationRecord, FootContactTruth, GroundTruth, MonitorSettings, PhysicsSettings, SimSettings,
     SimWorld, TraceSample, yaw_rotation,

@@ -231,6 +231,36 @@ pub struct WalkReport {
     pub footholds: Vec<WalkFoothold>,
 }
 
+/// The wedge walk's world: the seeded field, the sensors and physics of `settings`, no
+/// trace, and the robot standing on the start area in its resolved pose.
+///
+/// # Errors
+/// World construction and standing errors.
+pub fn walk_world(
+    model: &RobotModel,
+    settings: &WalkSettings,
+    resolved: &ResolvedSettings,
+) -> Result<SimWorld> {
+    let sim = SimSettings {
+        terrain: TerrainSettings::RandomWedges(settings.terrain.clone()),
+        physics: settings.physics.clone(),
+        sensors: settings.sensors.clone(),
+        monitor: MonitorSettings {
+            record_trace: false,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut world = SimWorld::new(model, sim)?;
+    world.stand(&StandingSettings {
+        base_xy_m: settings.terrain.start_center_m,
+        base_height_m: resolved.gait.standing_base_height_m,
+        q_nominal: resolved.gait.standing_q,
+        ..Default::default()
+    })?;
+    Ok(world)
+}
+
 /// Walks `settings.length_m` along world x over the seeded wedge field with the robot
 /// `model` (its robot file's `[gait]` overrides `robot_gait`), calling `on_foothold` after
 /// every foothold decision.
@@ -249,23 +279,7 @@ pub fn walk(
 ) -> Result<WalkReport> {
     settings.validate()?;
     let resolved = settings.resolve(model, robot_gait)?;
-    let sim = SimSettings {
-        terrain: TerrainSettings::RandomWedges(settings.terrain.clone()),
-        physics: settings.physics.clone(),
-        sensors: settings.sensors.clone(),
-        monitor: MonitorSettings {
-            record_trace: false,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    let mut world = SimWorld::new(model, sim)?;
-    world.stand(&StandingSettings {
-        base_xy_m: settings.terrain.start_center_m,
-        base_height_m: resolved.gait.standing_base_height_m,
-        q_nominal: resolved.gait.standing_q,
-        ..Default::default()
-    })?;
+    let mut world = walk_world(model, settings, &resolved)?;
     let start_cone = FrictionCone::new(Vector3::z(), settings.terrain.start_mu, 0.0)?;
     let goal = Vector3::new(
         settings.terrain.start_center_m[0] + settings.length_m,

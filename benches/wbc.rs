@@ -1,5 +1,8 @@
 //! Benchmarks of the whole-body controller, side by side in one run:
-//! the stance-force SOCP for 3 and 4 feet with the reused solver (exact cone), the same
+//! the stance-force SOCP for 3 and 4 feet with the reused solver (exact cone), the 4-foot
+//! problems again with clarabel's default numerics (`cone_4_feet_clarabel_defaults`, the
+//! baseline of the tuned defaults; `HF_BENCH_NUMERICS=e,i,s,d` adds one more 4-foot run
+//! with those flags of `SolverNumerics`, 1 or 0), the same
 //! problems with the 4-sided inscribed pyramid (linear constraints, also clarabel), and
 //! the whole control tick (kinematics + SOCP + torques), and the probe-cap SOCP (the
 //! largest slide normal force for one direction, one solve). Before timing, prints how
@@ -15,7 +18,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use haptic_foothold::FrictionCone;
 use haptic_foothold::wbc::{
     ConeMode, Controller, ControllerInput, ControllerSettings, FrictionModel, LegCommand,
-    ProbeCapProblem, ProbeCapSolver, RobotModel, RobotState, StanceForceSettings,
+    ProbeCapProblem, ProbeCapSolver, RobotModel, RobotState, SolverNumerics, StanceForceSettings,
     StanceForceSolver, StanceProblem, Tracking, TrunkTarget, WbcError,
 };
 use nalgebra::{SVector, Unit, UnitQuaternion, Vector3, Vector6};
@@ -90,10 +93,11 @@ fn pyramid_tracking_failures() {
 fn bench_socp(c: &mut Criterion) {
     pyramid_tracking_failures();
     let mut group = c.benchmark_group("stance_socp");
+    // The tuned numerics (the defaults) for both friction models, and the same cone
+    // problems with clarabel's own defaults: the baseline of the ratio.
+    let mut cases = Vec::new();
     for model in [FrictionModel::Cone, FrictionModel::InscribedPyramid] {
         for feet in [3usize, 4] {
-            let probs = problems(feet, 64);
-            let mut solver = StanceForceSolver::new(settings(model)).unwrap();
             let name = format!(
                 "{}_{feet}_feet",
                 match model {
@@ -101,22 +105,54 @@ fn bench_socp(c: &mut Criterion) {
                     FrictionModel::InscribedPyramid => "pyramid",
                 }
             );
-            let mut k = 0;
-            group.bench_function(name, |b| {
-                b.iter(|| {
-                    let (inst, w) = &probs[k % probs.len()];
-                    k += 1;
-                    let pb = StanceProblem {
-                        contacts: inst.contacts,
-                        p_WCom: inst.p_WCom,
-                        wrench_des: *w,
-                        external: &[],
-                        tracking: Tracking::LeastSquares,
-                    };
-                    black_box(solver.solve(black_box(&pb)).is_ok())
-                })
-            });
+            cases.push((name, settings(model), feet));
         }
+    }
+    cases.push((
+        "cone_4_feet_clarabel_defaults".to_string(),
+        StanceForceSettings {
+            numerics: SolverNumerics::clarabel_defaults(),
+            ..settings(FrictionModel::Cone)
+        },
+        4,
+    ));
+    if let Ok(extra) = std::env::var("HF_BENCH_NUMERICS") {
+        // Side experiments: "e,i,s,d" flags (1/0) of SolverNumerics, 4 feet.
+        let f: Vec<bool> = extra.split(',').map(|v| v.trim() == "1").collect();
+        if f.len() == 4 {
+            cases.push((
+                format!("cone_4_feet_numerics_{}", extra.replace(',', "")),
+                StanceForceSettings {
+                    numerics: SolverNumerics {
+                        equilibrate: f[0],
+                        iterative_refinement: f[1],
+                        static_regularization: f[2],
+                        dynamic_regularization: f[3],
+                    },
+                    ..settings(FrictionModel::Cone)
+                },
+                4,
+            ));
+        }
+    }
+    for (name, s, feet) in cases {
+        let probs = problems(feet, 64);
+        let mut solver = StanceForceSolver::new(s).unwrap();
+        let mut k = 0;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let (inst, w) = &probs[k % probs.len()];
+                k += 1;
+                let pb = StanceProblem {
+                    contacts: inst.contacts,
+                    p_WCom: inst.p_WCom,
+                    wrench_des: *w,
+                    external: &[],
+                    tracking: Tracking::LeastSquares,
+                };
+                black_box(solver.solve(black_box(&pb)).is_ok())
+            })
+        });
     }
     group.finish();
 }

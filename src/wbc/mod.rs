@@ -33,8 +33,8 @@ pub use error::WbcError;
 pub use model::{BaseCollisionBox, LegDescription, QuadrupedDescription, RobotData, RobotModel};
 pub use probe_cap::{ProbeCapProblem, ProbeCapSolver};
 pub use socp::{
-    ConeMode, ExternalForce, FrictionModel, StanceContact, StanceForceSettings, StanceForceSolver,
-    StanceForces, StanceProblem, Tracking,
+    ConeMode, ExternalForce, FrictionModel, SolverNumerics, StanceContact, StanceForceSettings,
+    StanceForceSolver, StanceForces, StanceProblem, Tracking,
 };
 pub use state::RobotState;
 

@@ -104,7 +104,7 @@ pub struct StanceForceSettings {
     /// come out right to ~1e-5 N; 1e-9 and below make clarabel stall
     /// (`InsufficientProgress`) on some problems with active bounds.
     pub tol_gap: f64,
-    /// clarabel's feasibility tolerance (dimensionless). Default 1e-8.
+    /// clarabel's feasibility tolerance (dimensionless). Default 1e-9.
     pub tol_feas: f64,
     /// clarabel's iteration limit. Default 50.
     pub max_iterations: u32,
@@ -116,6 +116,65 @@ pub struct StanceForceSettings {
     /// Post-check of [`Tracking::Exact`]: largest accepted `||G f - w|| / max(||w||, 1)`.
     /// Default 1e-6.
     pub exact_residual_rel: f64,
+    /// clarabel's numerical safeguards (equilibration, regularisation, iterative
+    /// refinement). Default [`SolverNumerics::default`]: the ones this small, well-scaled
+    /// problem does not need are off.
+    pub numerics: SolverNumerics,
+}
+
+/// clarabel's numerical safeguards for the controller's SOCPs.
+///
+/// The stance-force and probe-cap problems are tiny (13–25 unknowns) and well scaled
+/// (forces in N, weights chosen so the wrench rows are of one size). Equilibration
+/// (rescaling the data) and dynamic regularisation are made for large, badly scaled
+/// problems; here they cost time and buy nothing, so they are off: the 4-foot solve then
+/// takes about 0.65 of the time with clarabel's defaults (criterion medians 289 µs against
+/// 445 µs in one run on the development machine). Iterative refinement stays on: without
+/// it clarabel calls a barely feasible stance (the largest slide force 2.6 N) infeasible,
+/// which `tests/probe_cap.rs` catches, and it costs no measurable time. With these
+/// defaults the accuracy tests (cone violation, squeeze forces against the closed form,
+/// the 10 000-instance proptests, infeasible requests reported) keep their bounds. `cargo bench --bench wbc` compares
+/// `stance_socp/cone_4_feet` (these defaults) with `cone_4_feet_clarabel_defaults`
+/// ([`SolverNumerics::clarabel_defaults`]) in one run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SolverNumerics {
+    /// Ruiz equilibration of the problem data (clarabel's `equilibrate_enable`).
+    /// Default false.
+    pub equilibrate: bool,
+    /// Iterative refinement of each KKT solve (`iterative_refinement_enable`).
+    /// Default true.
+    pub iterative_refinement: bool,
+    /// Static regularisation of the KKT matrix (`static_regularization_enable`).
+    /// Default true: it keeps the factorisation of the quasi-definite KKT system
+    /// well-posed and costs nothing per iteration.
+    pub static_regularization: bool,
+    /// Dynamic regularisation of small pivots (`dynamic_regularization_enable`).
+    /// Default false.
+    pub dynamic_regularization: bool,
+}
+
+impl Default for SolverNumerics {
+    fn default() -> Self {
+        Self {
+            equilibrate: false,
+            iterative_refinement: true,
+            static_regularization: true,
+            dynamic_regularization: false,
+        }
+    }
+}
+
+impl SolverNumerics {
+    /// clarabel's own defaults (every safeguard on): the baseline of the benches.
+    pub fn clarabel_defaults() -> Self {
+        Self {
+            equilibrate: true,
+            iterative_refinement: true,
+            static_regularization: true,
+            dynamic_regularization: true,
+        }
+    }
 }
 
 impl Default for StanceForceSettings {
@@ -132,6 +191,7 @@ impl Default for StanceForceSettings {
             max_iterations: 50,
             max_violation_rel: 1e-6,
             exact_residual_rel: 1e-6,
+            numerics: SolverNumerics::default(),
         }
     }
 }
@@ -505,6 +565,10 @@ pub(crate) fn clarabel_solver(
         .tol_gap_rel(settings.tol_gap)
         .tol_feas(settings.tol_feas)
         .max_iter(settings.max_iterations)
+        .equilibrate_enable(settings.numerics.equilibrate)
+        .iterative_refinement_enable(settings.numerics.iterative_refinement)
+        .static_regularization_enable(settings.numerics.static_regularization)
+        .dynamic_regularization_enable(settings.numerics.dynamic_regularization)
         .build()
         .map_err(|e| setup(&e))?;
     let solver = DefaultSolver::new(P, q, A, b, cones, cs).map_err(|e| setup(&e))?;

@@ -77,6 +77,7 @@ struct JsonReport<'a> {
     sim_time_s: f64,
     wall_time_s: f64,
     max_stance_slip_m: f64,
+    detours: u32,
     footholds: Vec<JsonFoothold<'a>>,
 }
 
@@ -213,6 +214,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             sim_time_s: report.sim_time_s,
             wall_time_s: wall_s,
             max_stance_slip_m: report.max_stance_slip_m,
+            detours: report.detours,
             footholds,
         };
         std::fs::write(path, serde_json::to_string_pretty(&json)?)?;
@@ -251,7 +253,7 @@ fn summary(r: &WalkReport, wall_s: f64) {
         .filter(|f| f.is_stance() && f.decision != FootholdDecision::Fixed && f.mu_est > f.mu_true)
         .count();
     println!(
-        "\nsummary: {} — distance {:.2} m, simulated {:.1} s, wall {:.1} s, footholds {} (accepted {}, low margin {}, reused {}, rejected {}, fixed {}), stance footholds with mu above mu* {}, max stance-foot slip {:.3} mm, falls {}",
+        "\nsummary: {} — distance {:.2} m, simulated {:.1} s, wall {:.1} s, footholds {} (accepted {}, low margin {}, reused {}, rejected {}, fixed {}, returned {}), detours {}, stance footholds with mu above mu* {}, max stance-foot slip {:.3} mm, falls {}",
         r.stop_reason,
         r.distance_m,
         r.sim_time_s,
@@ -262,6 +264,8 @@ fn summary(r: &WalkReport, wall_s: f64) {
         count(FootholdDecision::Reused),
         count(FootholdDecision::Rejected),
         count(FootholdDecision::Fixed),
+        count(FootholdDecision::Returned),
+        r.detours,
         over,
         r.max_stance_slip_m * 1e3,
         u8::from(r.fell)
@@ -316,7 +320,7 @@ fn top_view(
         let color = match f.decision {
             FootholdDecision::Accepted => RGBColor(0, 160, 0),
             FootholdDecision::AcceptedLowMargin => RGBColor(240, 150, 0),
-            FootholdDecision::Reused => RGBColor(0, 80, 220),
+            FootholdDecision::Reused | FootholdDecision::Returned => RGBColor(0, 80, 220),
             FootholdDecision::Rejected | FootholdDecision::GivenUp => RGBColor(220, 0, 0),
             FootholdDecision::Fixed => RGBColor(90, 90, 90),
         };

@@ -540,3 +540,118 @@ fn a_landing_without_ground_tries_the_next_shift() {
     );
     assert!(after.contains(&PhaseKind::Swinging), "{after:?}");
 }
+
+/// Runs the fixed-cone crawl on scripted measurements in which no foothold has ground,
+/// until the walk stops or `ticks` pass; after a detour begins, a landing of the detouring
+/// leg finds ground (it goes back to where it stood). Returns the events in order.
+fn run_without_ground(max_detours: u32, ticks: usize) -> (ResolvedSettings, Vec<Event>) {
+    let (file, model) = robot("quadruped.toml");
+    let mut settings = LocomotionSettings {
+        fixed_cone_mu: Some(0.7),
+        ..Default::default()
+    };
+    settings.gait.max_detours = max_detours;
+    let s = settings.resolve(&model, &file.gait).unwrap();
+    let cone = FrictionCone::new(Vector3::z(), 0.8, 0.0).unwrap();
+    let mut crawl = HapticCrawl::new(&model, s.clone(), cone, Vector3::new(3.0, 0.0, 0.0)).unwrap();
+    let mut events = Vec::new();
+    let mut detouring: Option<Leg> = None;
+    let mut t = 0.0;
+    for _ in 0..ticks {
+        t += DT;
+        let mut state = standing_state(&model, &s, t);
+        for leg in Leg::ALL {
+            pressing(&model, &mut state, leg, Vector3::zeros());
+        }
+        if let Some(leg) = detouring
+            && crawl.last_output().phase == PhaseKind::Landing
+        {
+            pressing(&model, &mut state, leg, Vector3::new(0.0, 0.0, 60.0));
+        }
+        let out = crawl.step(&state).unwrap();
+        let mut stopped = false;
+        for e in &out.events {
+            match e {
+                Event::Detour { leg, .. } => detouring = Some(*leg),
+                Event::StepDone { leg, .. } if Some(*leg) == detouring => detouring = None,
+                Event::Stopped(_) => stopped = true,
+                _ => {}
+            }
+            events.push(e.clone());
+        }
+        if stopped || events.iter().any(|e| matches!(e, Event::StepDone { .. })) {
+            break;
+        }
+    }
+    (s, events)
+}
+
+#[test]
+fn a_leg_without_a_foothold_goes_back_and_the_walk_detours_away_from_it() {
+    let (s, events) = run_without_ground(2, 40_000);
+    let rejected = events
+        .iter()
+        .filter(
+            |e| matches!(e, Event::FootholdDecided(r) if r.decision == FootholdDecision::Rejected),
+        )
+        .count();
+    assert_eq!(
+        rejected as u32,
+        s.plugin.max_retries + 1,
+        "every shift rejected before the detour"
+    );
+    let Some((leg, waypoint)) = events.iter().find_map(|e| match e {
+        Event::Detour { leg, waypoint_W } => Some((*leg, *waypoint_W)),
+        _ => None,
+    }) else {
+        panic!("no detour: {events:?}")
+    };
+    // One stance width to the side away from the stuck leg, the planner's lookahead ahead
+    // of the feet's centre (the scripted robot stands at the origin, goal along +x).
+    let feet = s.gait.nominal_feet_B;
+    let width = 0.5 * ((feet[0][1] - feet[1][1]).abs() + (feet[2][1] - feet[3][1]).abs());
+    let side = feet[leg.index()][1].signum();
+    assert!(
+        (waypoint.y + side * width).abs() < 0.02,
+        "waypoint {waypoint:?} not {width} m away from {leg:?}'s side"
+    );
+    assert!(
+        (waypoint.x - s.planner.heading_lookahead_m).abs() < 0.05,
+        "waypoint {waypoint:?}"
+    );
+    // The leg went back to the foothold it stood on, with its cone, and stands again.
+    let returned = events
+        .iter()
+        .find_map(|e| match e {
+            Event::FootholdDecided(r) if r.decision == FootholdDecision::Returned => Some(*r),
+            _ => None,
+        })
+        .expect("no return to the old foothold");
+    assert_eq!(returned.leg, leg);
+    assert!(returned.cone.is_some_and(|c| (c.mu() - 0.8).abs() < 1e-12));
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, Event::StepDone { leg: l, .. } if *l == leg))
+    );
+    assert!(
+        !events.iter().any(|e| matches!(e, Event::Stopped(_))),
+        "a detour is not a stop"
+    );
+}
+
+#[test]
+fn without_detours_a_leg_without_a_foothold_gives_up_and_stops() {
+    let (_, events) = run_without_ground(0, 40_000);
+    assert!(!events.iter().any(|e| matches!(e, Event::Detour { .. })));
+    assert!(events.iter().any(
+        |e| matches!(e, Event::FootholdDecided(r) if r.decision == FootholdDecision::GivenUp)
+    ));
+    assert!(
+        events.iter().any(|e| matches!(
+            e,
+            Event::Stopped(haptic_foothold::locomotion::StopReason::NoFoothold { .. })
+        )),
+        "{events:?}"
+    );
+}

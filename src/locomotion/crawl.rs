@@ -62,13 +62,17 @@ pub enum FootholdDecision {
     AcceptedLowMargin,
     /// Fixed-cone mode: landed with the flat-ground cone.
     Fixed,
-    /// No acceptable foothold and no fallback: the walk stops.
+    /// No acceptable foothold ahead: the foot went back to the foothold it stood on (its
+    /// cone as before) and the walk detours sideways
+    /// ([`super::GaitSettings::max_detours`]).
+    Returned,
+    /// No acceptable foothold, no fallback and no detour left: the walk stops.
     GivenUp,
 }
 
 impl FootholdDecision {
     /// The decision's name as in JSON: `accepted`, `reused`, `rejected`,
-    /// `accepted_low_margin`, `fixed`, `given_up`.
+    /// `accepted_low_margin`, `fixed`, `returned`, `given_up`.
     pub const fn name(self) -> &'static str {
         match self {
             FootholdDecision::Accepted => "accepted",
@@ -76,6 +80,7 @@ impl FootholdDecision {
             FootholdDecision::Rejected => "rejected",
             FootholdDecision::AcceptedLowMargin => "accepted_low_margin",
             FootholdDecision::Fixed => "fixed",
+            FootholdDecision::Returned => "returned",
             FootholdDecision::GivenUp => "given_up",
         }
     }
@@ -177,8 +182,17 @@ pub enum Fault {
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum Event {
-    /// A foothold was decided (accepted, reused, rejected, fallback, fixed, given up).
+    /// A foothold was decided (accepted, reused, rejected, fallback, fixed, returned,
+    /// given up).
     FootholdDecided(FootholdRecord),
+    /// A detour began: the walk heads for this waypoint (world, m; x-y) before the goal.
+    Detour {
+        /// The leg that found no foothold ahead (or was rejected last, when the walk made
+        /// no progress).
+        leg: Leg,
+        /// The waypoint.
+        waypoint_W: Vector3<f64>,
+    },
     /// A leg's step is done: it stands on its new foothold with this cone.
     StepDone {
         /// The leg.
@@ -255,6 +269,8 @@ enum Landing {
     Reused(FrictionCone),
     Accepted(FrictionCone, FootholdEstimate),
     Fallback(FrictionCone),
+    /// Back onto the foothold the leg stood on before the step (a detour follows).
+    Returned(FrictionCone),
 }
 
 #[allow(clippy::large_enum_variant)] // by value, as above
@@ -303,6 +319,8 @@ struct StepState {
     current: PlannedStep,
     attempt: u32,
     candidates: ArrayVec<(Vector3<f64>, FrictionCone), MAX_CANDIDATES>,
+    /// Where the leg stood before the step (foot centre, world, m) and its cone.
+    origin: Option<(Vector3<f64>, FrictionCone)>,
 }
 
 /// The haptic crawl: stepped once per control tick with one [`RobotState`], it returns
@@ -324,6 +342,12 @@ pub struct HapticCrawl {
     start_W: Option<Vector3<f64>>,
     best_progress_m: f64,
     steps_without_progress: u32,
+    /// The detour's waypoint (world, m; x-y), while one is walked.
+    detour_W: Option<Vector3<f64>>,
+    /// Detours since the last quarter stride of progress.
+    detours_in_row: u32,
+    /// The leg of the last rejected foothold.
+    last_rejected_leg: Option<Leg>,
     last_time_s: Option<f64>,
     last_slides: u32,
     was_saturated: bool,
@@ -370,6 +394,9 @@ impl HapticCrawl {
             start_W: None,
             best_progress_m: 0.0,
             steps_without_progress: 0,
+            detour_W: None,
+            detours_in_row: 0,
+            last_rejected_leg: None,
             last_time_s: None,
             last_slides: 0,
             was_saturated: false,
@@ -586,6 +613,37 @@ impl HapticCrawl {
         (moved.dot(&to_goal) / total, total)
     }
 
+    /// Starts a detour away from `leg`'s side, if one is left: the walk heads for a point
+    /// one stance width to the side (the stuck foot's track moves onto the one its
+    /// opposite foot walked) and the planner's heading lookahead ahead of the feet's
+    /// centre. False when detours are off or used up.
+    fn start_detour(&mut self, leg: Leg) -> bool {
+        let Some(start) = self.start_W else {
+            return false;
+        };
+        if self.detours_in_row >= self.settings.gait.max_detours {
+            return false;
+        }
+        let along = (self.goal_W - start).xy();
+        let Some(u) = along.try_normalize(1e-9) else {
+            return false;
+        };
+        let feet_B = &self.settings.gait.nominal_feet_B;
+        let width =
+            0.5 * ((feet_B[0][1] - feet_B[1][1]).abs() + (feet_B[2][1] - feet_B[3][1]).abs());
+        let side = feet_B[leg.index()][1].signum();
+        let left = Vector2::new(-u.y, u.x);
+        let feet = self.feet();
+        let centre = feet.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+        let ahead = u * self.settings.planner.heading_lookahead_m - left * (side * width);
+        let waypoint_W = Vector3::new(centre.x + ahead.x, centre.y + ahead.y, centre.z);
+        self.detour_W = Some(waypoint_W);
+        self.push(Event::Detour { leg, waypoint_W });
+        self.detours_in_row += 1;
+        self.steps_without_progress = 0;
+        true
+    }
+
     fn next_stance(&self, leg: Leg) -> NextStance {
         NextStance {
             feet: stance_contacts(&self.model, &self.data, &self.legs, Some(leg)),
@@ -597,6 +655,9 @@ impl HapticCrawl {
     }
 
     fn record(&mut self, record: FootholdRecord) {
+        if record.decision == FootholdDecision::Rejected {
+            self.last_rejected_leg = Some(record.leg);
+        }
         self.push(Event::FootholdDecided(record));
     }
 
@@ -796,7 +857,7 @@ impl HapticCrawl {
                 if depth > g.max_landing_depth_m {
                     // No ground where it was expected: the foothold is rejected and the
                     // next shift tried (a failed fallback ends the walk: it was the last).
-                    if matches!(purpose, Landing::Fallback(_)) {
+                    if matches!(purpose, Landing::Fallback(_) | Landing::Returned(_)) {
                         self.stop_with(StopReason::NoGround { leg });
                         return Ok(false);
                     }
@@ -854,17 +915,39 @@ impl HapticCrawl {
             return Ok(false);
         }
         if self.steps_without_progress >= self.settings.gait.max_steps_without_progress {
-            self.stop_with(StopReason::NoProgress {
-                steps: self.steps_without_progress,
-            });
-            return Ok(false);
+            // Stuck in place: detour away from the leg that was rejected last, if any.
+            let stuck = self.last_rejected_leg;
+            if !stuck.is_some_and(|leg| self.start_detour(leg)) {
+                self.stop_with(StopReason::NoProgress {
+                    steps: self.steps_without_progress,
+                });
+                return Ok(false);
+            }
         }
         let planner_state = PlannerState {
             p_WB: state.p_WB,
             yaw_rad: state.yaw_rad(),
             feet_W: self.feet(),
         };
-        let step = match self.plugin.next_step(&planner_state, &self.goal_W) {
+        // A detour's waypoint is passed once the feet's centre is level with it along the
+        // walk (or the planner calls it reached); then the walk heads for the goal again.
+        if let Some(w) = self.detour_W {
+            let centre = planner_state
+                .feet_W
+                .iter()
+                .fold(Vector3::zeros(), |a, f| a + f)
+                / 4.0;
+            if self.progress(&centre).0 >= self.progress(&w).0 {
+                self.detour_W = None;
+            }
+        }
+        let mut planned = self
+            .plugin
+            .next_step(&planner_state, &self.detour_W.unwrap_or(self.goal_W));
+        if matches!(planned, Ok(None)) && self.detour_W.take().is_some() {
+            planned = self.plugin.next_step(&planner_state, &self.goal_W);
+        }
+        let step = match planned {
             Ok(Some(step)) => step,
             Ok(None) => {
                 self.stop_with(StopReason::ReachedGoal);
@@ -910,11 +993,16 @@ impl HapticCrawl {
             r0: trunk.R_WB,
             r1: UnitQuaternion::from_axis_angle(&Vector3::z_axis(), step.yaw_rad),
         };
+        let origin = match self.legs[step.leg.index()] {
+            LegCommand::Stance(cone) => Some((*self.data.foot_position(step.leg), cone)),
+            LegCommand::Swing(_) => None,
+        };
         self.step = Some(StepState {
             step,
             current: step,
             attempt: 0,
             candidates: ArrayVec::new(),
+            origin,
         });
         Ok(false)
     }
@@ -992,6 +1080,21 @@ impl HapticCrawl {
                 )
             }
             None => {
+                // A detour: the foot goes back to where it stood, the walk sidesteps.
+                let origin = self.step.as_ref().and_then(|st| st.origin);
+                if let Some((p, cone)) = origin
+                    && self.start_detour(step.leg)
+                {
+                    let above = p + Vector3::z() * self.settings.gait.search_height_m;
+                    let clearance = self.settings.gait.swing_clearance_m;
+                    return self.swing_to(
+                        step.leg,
+                        above,
+                        clearance,
+                        t,
+                        AfterSwing::Land(Landing::Returned(cone)),
+                    );
+                }
                 let p = *self.data.foot_position(step.leg);
                 self.record(FootholdRecord {
                     leg: step.leg,
@@ -1017,6 +1120,7 @@ impl HapticCrawl {
             Landing::Reused(c) => (c, FootholdDecision::Reused, None),
             Landing::Accepted(c, e) => (c, FootholdDecision::Accepted, Some(e)),
             Landing::Fallback(c) => (c, FootholdDecision::AcceptedLowMargin, None),
+            Landing::Returned(c) => (c, FootholdDecision::Returned, None),
         };
         let p = *self.data.foot_position(leg);
         self.record(FootholdRecord {
@@ -1035,6 +1139,7 @@ impl HapticCrawl {
         if state_progress >= self.best_progress_m + 0.25 * self.settings.gait.stride_m {
             self.best_progress_m = state_progress;
             self.steps_without_progress = 0;
+            self.detours_in_row = 0;
         } else {
             self.steps_without_progress += 1;
         }

@@ -79,6 +79,13 @@ pub struct GaitSettings {
     /// The walk stops ([`super::StopReason::NoProgress`]) after this many steps in a row
     /// without the trunk gaining a quarter of a stride toward the goal. Default 12.
     pub max_steps_without_progress: u32,
+    /// Detours in a row (without a quarter stride of progress between them) before the
+    /// walk stops. A detour starts where the walk would otherwise stop (a leg without an
+    /// acceptable foothold, or no progress): the stuck foot goes back to the foothold it
+    /// stood on and the walk heads for a point one stance width to the side, away from
+    /// that foot, so the stuck foot moves onto the track its opposite foot walked.
+    /// 0 turns detours off. Default 2.
+    pub max_detours: u32,
 }
 
 impl Default for GaitSettings {
@@ -100,6 +107,7 @@ impl Default for GaitSettings {
             landing_speed_mps: 0.2,
             settle_s: 0.3,
             max_steps_without_progress: 12,
+            max_detours: 2,
         }
     }
 }
@@ -187,8 +195,10 @@ pub struct ResolvedGait {
     pub landing_speed_mps: f64,
     /// Settling time, s.
     pub settle_s: f64,
-    /// Steps without progress before the walk stops.
+    /// Steps without progress before the walk stops (or detours).
     pub max_steps_without_progress: u32,
+    /// Detours in a row before the walk stops.
+    pub max_detours: u32,
     /// Base origin above the mean ground under the feet when standing, m.
     pub standing_base_height_m: f64,
     /// Standing joint angles, rad (legs LF, RF, LH, RH, base to foot).
@@ -292,6 +302,13 @@ impl LocomotionSettings {
                 what: "gait.max_steps_without_progress",
                 value: 0.0,
                 allowed: ">= 1",
+            });
+        }
+        if g.max_detours > 100 {
+            return Err(LocomotionError::OutOfRange {
+                what: "gait.max_detours",
+                value: f64::from(g.max_detours),
+                allowed: "[0, 100]",
             });
         }
         if self.judge_solves_per_tick == 0 {
@@ -447,6 +464,7 @@ impl LocomotionSettings {
             landing_speed_mps: g.landing_speed_mps,
             settle_s: g.settle_s,
             max_steps_without_progress: g.max_steps_without_progress,
+            max_detours: g.max_detours,
             standing_base_height_m: standing_base_height,
             standing_q,
         };

@@ -196,7 +196,8 @@ impl WalkFoothold {
         }
     }
 
-    /// Whether the foot stands on this foothold (accepted, reused, fallback or fixed).
+    /// Whether the foot stands on this foothold (accepted, reused, fallback, fixed, or
+    /// returned to before a detour).
     pub fn is_stance(&self) -> bool {
         matches!(
             self.decision,
@@ -204,6 +205,7 @@ impl WalkFoothold {
                 | FootholdDecision::Reused
                 | FootholdDecision::AcceptedLowMargin
                 | FootholdDecision::Fixed
+                | FootholdDecision::Returned
         )
     }
 }
@@ -227,6 +229,8 @@ pub struct WalkReport {
     pub max_stance_slip_m: f64,
     /// Control ticks in which the controller held its last command.
     pub held_ticks: u64,
+    /// Detours the walk made ([`crate::locomotion::Event::Detour`]).
+    pub detours: u32,
     /// Every foothold decision, in order.
     pub footholds: Vec<WalkFoothold>,
 }
@@ -297,6 +301,7 @@ pub fn walk(
         sim_time_s: 0.0,
         max_stance_slip_m: 0.0,
         held_ticks: 0,
+        detours: 0,
         footholds: Vec::new(),
     };
     let mut stop: Option<StopReason> = None;
@@ -323,6 +328,7 @@ pub fn walk(
                         .iter()
                         .rposition(|f| f.leg == *leg && f.is_stance());
                 }
+                Event::Detour { .. } => report.detours += 1,
                 Event::Stopped(reason) => stop = Some(reason.clone()),
                 _ => {}
             }

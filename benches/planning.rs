@@ -14,21 +14,22 @@ use haptic_foothold::estimation::synthetic::slope_normal;
 use haptic_foothold::estimation::{Classification, FootholdEstimate, MAX_TOUCHES};
 use haptic_foothold::planning::{
     CrawlPlanner, CrawlSettings, FootstepPlanner, HapticPlugin, HapticPluginSettings,
-    MAX_JUDGE_SOLVES, NextStance, PlannerState,
+    MAX_JUDGE_SOLVES, NextStance,
 };
-use haptic_foothold::wbc::{Leg, StanceContact};
-use nalgebra::Vector3;
+use haptic_foothold::wbc::{Leg, RobotState, StanceContact};
+use nalgebra::{SVector, UnitQuaternion, Vector3};
 
 fn judge(c: &mut Criterion) {
     let crawl = CrawlSettings::default();
     let feet_W = crawl.nominal_feet_B.map(|[x, y]| Vector3::new(x, y, 0.0));
-    let state = PlannerState {
-        p_WB: Vector3::new(0.0, 0.0, 0.46),
-        yaw_rad: 0.0,
-        feet_W,
-    };
+    let state = RobotState::at_rest(
+        0.0,
+        Vector3::new(0.0, 0.0, 0.46),
+        UnitQuaternion::identity(),
+        SVector::zeros(),
+    );
     let Ok(Some(mut step)) = CrawlPlanner::new(crawl)
-        .and_then(|mut p| p.next_step(&state, &Vector3::new(2.0, 0.0, 0.0)))
+        .and_then(|mut p| p.next_step(&state, &feet_W, &Vector3::new(2.0, 0.0, 0.0)))
     else {
         panic!("no step");
     };

@@ -32,7 +32,10 @@ fn crawl_keeps_the_com_inside_the_support_triangle_and_advances() {
     let mut state = standing_state(0.0);
     let goal = Vector3::new(1.0, 0.0, 0.0);
     let mut steps = 0;
-    while let Some(step) = planner.next_step(&state, &goal).unwrap() {
+    while let Some(step) = planner
+        .next_step(&state.state, &state.feet_W, &goal)
+        .unwrap()
+    {
         assert_eq!(step.leg, CRAWL_ORDER[steps % 4]);
         let mut tri = [Vector2::zeros(); 3];
         for (slot, l) in tri
@@ -53,7 +56,8 @@ fn crawl_keeps_the_com_inside_the_support_triangle_and_advances() {
         );
         assert!((step.foothold_W - old).xy().norm() <= planner.settings().stride_m + 1e-12);
         // Execute: the COM shift moves the base, then the foot lands.
-        state.p_WB = Vector3::new(step.com_target_W.x, step.com_target_W.y, state.p_WB.z);
+        state.state.p_WB =
+            Vector3::new(step.com_target_W.x, step.com_target_W.y, state.state.p_WB.z);
         state.feet_W[step.leg.index()] = step.foothold_W;
         steps += 1;
         assert!(steps < 200, "never reached the goal");
@@ -73,7 +77,7 @@ fn crawl_rejects_a_degenerate_stance_and_bad_numbers() {
     state.feet_W[Leg::RightFront.index()] = Vector3::new(0.0, 0.0, 0.0);
     state.feet_W[Leg::RightHind.index()] = Vector3::new(-0.36, 0.0, 0.0);
     let err = planner
-        .next_step(&state, &Vector3::new(1.0, 0.0, 0.0))
+        .next_step(&state.state, &state.feet_W, &Vector3::new(1.0, 0.0, 0.0))
         .unwrap_err();
     assert!(
         matches!(err, PlanningError::SupportTooSmall { .. }),
@@ -82,9 +86,16 @@ fn crawl_rejects_a_degenerate_stance_and_bad_numbers() {
     let mut bad = standing_state(0.0);
     bad.feet_W[2].x = f64::NAN;
     assert!(matches!(
-        planner.next_step(&bad, &Vector3::x()),
+        planner.next_step(&bad.state, &bad.feet_W, &Vector3::x()),
         Err(PlanningError::NonFinite { .. })
     ));
+    // A bad field of the robot state is named.
+    let mut bad = standing_state(0.0);
+    bad.state.p_WB.y = f64::INFINITY;
+    assert_eq!(
+        planner.next_step(&bad.state, &bad.feet_W, &Vector3::x()),
+        Err(PlanningError::NonFinite { what: "p_WB" })
+    );
     assert!(
         CrawlPlanner::new(CrawlSettings {
             stride_m: -1.0,
@@ -104,8 +115,9 @@ fn crawl_rejects_a_degenerate_stance_and_bad_numbers() {
 #[test]
 fn shifted_footholds_are_distinct_and_bounded() {
     let mut planner = CrawlPlanner::new(CrawlSettings::default()).unwrap();
+    let start = standing_state(0.0);
     let step = planner
-        .next_step(&standing_state(0.0), &Vector3::new(1.0, 0.0, 0.0))
+        .next_step(&start.state, &start.feet_W, &Vector3::new(1.0, 0.0, 0.0))
         .unwrap()
         .unwrap();
     let mut seen = vec![step.foothold_W];

@@ -32,8 +32,8 @@ use crate::estimation::{
     ContactDetector, ExplorerPhase, FootholdEstimate, FrictionCone, SlideOutcome,
 };
 use crate::planning::{
-    CrawlPlanner, Decision, HapticPlugin, NextStance, PlannedStep, PlannerState, RejectReason,
-    SwingTrajectory, support_point,
+    CrawlPlanner, Decision, HapticPlugin, NextStance, PlannedStep, RejectReason, SwingTrajectory,
+    support_point,
 };
 use crate::wbc::{
     Controller, Leg, LegCommand, RobotData, RobotModel, RobotState, StanceForces, SwingCommand,
@@ -924,28 +924,20 @@ impl HapticCrawl {
                 return Ok(false);
             }
         }
-        let planner_state = PlannerState {
-            p_WB: state.p_WB,
-            yaw_rad: state.yaw_rad(),
-            feet_W: self.feet(),
-        };
+        let feet_W = self.feet();
         // A detour's waypoint is passed once the feet's centre is level with it along the
         // walk (or the planner calls it reached); then the walk heads for the goal again.
         if let Some(w) = self.detour_W {
-            let centre = planner_state
-                .feet_W
-                .iter()
-                .fold(Vector3::zeros(), |a, f| a + f)
-                / 4.0;
+            let centre = feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
             if self.progress(&centre).0 >= self.progress(&w).0 {
                 self.detour_W = None;
             }
         }
-        let mut planned = self
-            .plugin
-            .next_step(&planner_state, &self.detour_W.unwrap_or(self.goal_W));
+        let mut planned =
+            self.plugin
+                .next_step(state, &feet_W, &self.detour_W.unwrap_or(self.goal_W));
         if matches!(planned, Ok(None)) && self.detour_W.take().is_some() {
-            planned = self.plugin.next_step(&planner_state, &self.goal_W);
+            planned = self.plugin.next_step(state, &feet_W, &self.goal_W);
         }
         let step = match planned {
             Ok(Some(step)) => step,

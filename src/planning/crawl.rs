@@ -3,34 +3,8 @@
 use nalgebra::{Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::error::{PlanningError, Result, finite, finite_vec, in_range};
-use crate::wbc::Leg;
-
-/// What a planner needs to know of the robot (world frame).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct PlannerState {
-    /// Base position, m.
-    pub p_WB: Vector3<f64>,
-    /// Base heading (yaw about world z), rad.
-    pub yaw_rad: f64,
-    /// Current foot positions, m, indexed by [`Leg::index`].
-    pub feet_W: [Vector3<f64>; 4],
-}
-
-impl PlannerState {
-    /// Checks that every number is finite.
-    ///
-    /// # Errors
-    /// [`PlanningError::NonFinite`] naming the field.
-    pub fn validate(&self) -> Result<()> {
-        finite_vec("base position", &self.p_WB)?;
-        finite("yaw", self.yaw_rad)?;
-        for f in &self.feet_W {
-            finite_vec("foot position", f)?;
-        }
-        Ok(())
-    }
-}
+use super::error::{PlanningError, Result, finite, finite_vec, in_range, valid_state};
+use crate::wbc::{Leg, RobotState};
 
 /// One planned step of a static gait: shift the centre of mass, then move one leg.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -49,16 +23,22 @@ pub struct PlannedStep {
 }
 
 /// The interface a locomotion stack implements: the next footholds, given the robot
-/// state and a goal. [`super::HapticPlugin`] wraps any implementation.
+/// state, where its feet are and a goal. [`super::HapticPlugin`] wraps any
+/// implementation.
 pub trait FootstepPlanner {
     /// The next step towards `goal_W` (world, m; only `x, y` matter), or `None` when the
-    /// goal is reached.
+    /// goal is reached. `state` is the tick's measurement
+    /// ([`crate::wbc::RobotState`]); `feet_W` are the foot centres (world, m, by
+    /// [`Leg::index`]) from the model's kinematics of that state
+    /// ([`crate::wbc::RobotData::foot_position`]).
     ///
     /// # Errors
-    /// Bad input, or a stance that leaves no room for the centre of mass.
+    /// Bad input (a field of `state` or a foot position not finite), or a stance that
+    /// leaves no room for the centre of mass.
     fn next_step(
         &mut self,
-        state: &PlannerState,
+        state: &RobotState,
+        feet_W: &[Vector3<f64>; 4],
         goal_W: &Vector3<f64>,
     ) -> Result<Option<PlannedStep>>;
 
@@ -228,13 +208,17 @@ pub fn support_point(
 impl FootstepPlanner for CrawlPlanner {
     fn next_step(
         &mut self,
-        state: &PlannerState,
+        state: &RobotState,
+        feet_W: &[Vector3<f64>; 4],
         goal_W: &Vector3<f64>,
     ) -> Result<Option<PlannedStep>> {
-        state.validate()?;
+        valid_state(state)?;
+        for f in feet_W {
+            finite_vec("foot position", f)?;
+        }
         finite_vec("goal", goal_W)?;
         // Progress is measured at the centre of the four feet: the base follows it.
-        let centre_feet = state.feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+        let centre_feet = feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
         let to_goal = Vector2::new(goal_W.x - centre_feet.x, goal_W.y - centre_feet.y);
         let distance = to_goal.norm();
         if distance <= self.settings.goal_tolerance_m {
@@ -252,7 +236,7 @@ impl FootstepPlanner for CrawlPlanner {
             .iter_mut()
             .zip(Leg::ALL.iter().filter(|&&l| l != leg))
         {
-            *slot = state.feet_W[l.index()].xy();
+            *slot = feet_W[l.index()].xy();
         }
         let (centre, inradius) = incentre(&others[0], &others[1], &others[2]);
         if inradius < self.settings.com_margin_m {
@@ -276,7 +260,7 @@ impl FootstepPlanner for CrawlPlanner {
             centre_feet.z,
         );
         // No step longer than a stride (the first steps from a square stance would be).
-        let foot = state.feet_W[leg.index()];
+        let foot = feet_W[leg.index()];
         let reach = Vector2::new(foothold.x - foot.x, foothold.y - foot.y);
         if reach.norm() > self.settings.stride_m {
             let capped = reach * (self.settings.stride_m / reach.norm());

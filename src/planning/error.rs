@@ -64,3 +64,21 @@ pub(crate) fn in_range(
 pub(crate) fn finite_vec(what: &'static str, v: &nalgebra::Vector3<f64>) -> Result<()> {
     crate::validate::finite_all(what, v.iter())
 }
+
+/// Checks the robot state a planner is given: its own errors, with the field's name.
+pub(crate) fn valid_state(state: &crate::wbc::RobotState) -> Result<()> {
+    use crate::wbc::WbcError;
+    state.validate().map_err(|e| match e {
+        WbcError::NonFinite { what } => PlanningError::NonFinite { what },
+        WbcError::OutOfRange {
+            what,
+            value,
+            allowed,
+        } => PlanningError::OutOfRange {
+            what,
+            value,
+            allowed,
+        },
+        other => PlanningError::StanceSolver(other),
+    })
+}

@@ -24,13 +24,13 @@
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::crawl::{FootstepPlanner, PlannedStep, PlannerState, support_point};
+use super::crawl::{FootstepPlanner, PlannedStep, support_point};
 use super::error::{PlanningError, Result, finite, finite_vec, in_range};
 use crate::estimation::{Classification, ExplorationFailure, FootholdEstimate, FrictionCone};
 use crate::wbc::model::STANDARD_GRAVITY;
 use crate::wbc::{
-    ConeMode, Leg, StanceContact, StanceForceSettings, StanceForceSolver, StanceProblem, Tracking,
-    WbcError,
+    ConeMode, Leg, RobotState, StanceContact, StanceForceSettings, StanceForceSolver,
+    StanceProblem, Tracking, WbcError,
 };
 
 /// Settings of the haptic plugin.
@@ -522,16 +522,17 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
         &self.known
     }
 
-    /// The planner's next step.
+    /// The planner's next step ([`FootstepPlanner::next_step`]).
     ///
     /// # Errors
     /// The planner's.
     pub fn next_step(
         &mut self,
-        state: &PlannerState,
+        state: &RobotState,
+        feet_W: &[Vector3<f64>; 4],
         goal_W: &Vector3<f64>,
     ) -> Result<Option<PlannedStep>> {
-        self.planner.next_step(state, goal_W)
+        self.planner.next_step(state, feet_W, goal_W)
     }
 
     /// The decision of an explored foothold within the reuse radius of `step`'s, if any.

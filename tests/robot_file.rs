@@ -19,8 +19,24 @@ fn compact_text() -> String {
     std::fs::read_to_string(asset("compact.toml")).unwrap()
 }
 
-/// A fresh, unique folder under the system temp dir.
-fn temp_dir(tag: &str) -> PathBuf {
+/// A fresh, unique folder under the system temp dir, removed with everything in it when
+/// dropped (the tests leave nothing behind).
+struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn temp_dir(tag: &str) -> TempDir {
     static N: AtomicUsize = AtomicUsize::new(0);
     let dir = std::env::temp_dir().join(format!(
         "haptic-foothold-robot-file-{}-{tag}-{}",
@@ -28,16 +44,17 @@ fn temp_dir(tag: &str) -> PathBuf {
         N.fetch_add(1, Ordering::Relaxed)
     ));
     std::fs::create_dir_all(&dir).unwrap();
-    dir
+    TempDir(dir)
 }
 
-/// Writes the compact robot (its URDF and `toml`) into a fresh folder; returns the robot file.
-fn write_compact(tag: &str, toml: &str) -> PathBuf {
+/// Writes the compact robot (its URDF and `toml`) into a fresh folder; returns the folder
+/// (keep it alive while the file is used) and the robot file.
+fn write_compact(tag: &str, toml: &str) -> (TempDir, PathBuf) {
     let dir = temp_dir(tag);
     std::fs::copy(asset("compact.urdf"), dir.join("compact.urdf")).unwrap();
     let file = dir.join("robot.toml");
     std::fs::write(&file, toml).unwrap();
-    file
+    (dir, file)
 }
 
 #[test]
@@ -172,7 +189,7 @@ fn urdf_mismatches_name_the_file_and_the_element() {
         ),
     ];
     for (tag, from, to, element) in cases {
-        let file = write_compact(tag, &compact_text().replacen(from, to, 1));
+        let (_dir, file) = write_compact(tag, &compact_text().replacen(from, to, 1));
         let rf = RobotFile::load(&file).unwrap();
         let e = rf.model().unwrap_err();
         let RobotFileError::Urdf { urdf, source, .. } = &e else {
@@ -202,7 +219,7 @@ fn a_missing_urdf_file_is_a_urdf_error() {
 #[test]
 fn a_missing_key_is_named() {
     let text = compact_text().replacen("base_link = \"base\"", "", 1);
-    let file = write_compact("nobase", &text);
+    let (_dir, file) = write_compact("nobase", &text);
     let e = RobotFile::load(&file).unwrap_err();
     assert_eq!(
         e,
@@ -221,7 +238,7 @@ fn a_missing_key_is_named() {
 fn three_legs_or_two_joints_are_invalid() {
     let text = compact_text();
     let cut = text.rfind("[[legs]]").unwrap();
-    let file = write_compact("threelegs", &text[..cut]);
+    let (_dir, file) = write_compact("threelegs", &text[..cut]);
     let e = RobotFile::load(&file).unwrap_err();
     assert!(
         matches!(&e, RobotFileError::Invalid { key, .. } if key == "legs"),

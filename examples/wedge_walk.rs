@@ -61,6 +61,8 @@ struct JsonFoothold<'a> {
     touches: usize,
     slides: u32,
     stance_slip_mm: f64,
+    friction_use_true: f64,
+    friction_use_commanded: f64,
     x: f64,
     y: f64,
 }
@@ -199,6 +201,8 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
                 touches: r.touches,
                 slides: r.slides,
                 stance_slip_mm: r.stance_slip_m * 1e3,
+                friction_use_true: r.friction_use_true,
+                friction_use_commanded: r.friction_use_commanded,
                 x: r.position_W.x,
                 y: r.position_W.y,
             })
@@ -235,7 +239,7 @@ fn summary(r: &WalkReport, wall_s: f64) {
         .max_by(|a, b| a.stance_slip_m.total_cmp(&b.stance_slip_m))
     {
         println!(
-            "largest stance slip: {:.3} mm, {} on its {} foothold of {:.2} s at ({:.2}, {:.2}) (mu* {:.2}, mu {:.3})",
+            "largest stance slip: {:.3} mm, {} on its {} foothold of {:.2} s at ({:.2}, {:.2}) (mu* {:.2}, mu {:.3}; friction use of the true cone: contact force {:.2}, command {:.2})",
             worst.stance_slip_m * 1e3,
             worst.leg.short_name(),
             worst.decision.name(),
@@ -243,7 +247,9 @@ fn summary(r: &WalkReport, wall_s: f64) {
             worst.position_W.x,
             worst.position_W.y,
             worst.mu_true,
-            worst.mu_est
+            worst.mu_est,
+            worst.friction_use_true,
+            worst.friction_use_commanded
         );
     }
     let count = |d: FootholdDecision| r.footholds.iter().filter(|f| f.decision == d).count();

@@ -165,6 +165,14 @@ pub struct WalkFoothold {
     /// Largest slip of the foot while it stood on this foothold, m (0 for a foothold it
     /// did not stand on; evaluation only).
     pub stance_slip_m: f64,
+    /// Largest friction use of the simulator's true contact force while the foot stood
+    /// here: `|f_t| / (mu* f_n)` against the true cone of the tile under the contact point
+    /// (1 = at the edge of the true cone; evaluation only, 0 for no stance).
+    pub friction_use_true: f64,
+    /// The same for the controller's commanded (SOCP) force of that foot, against the same
+    /// true cone. Above 1 the command itself left the true cone (the estimate was wrong);
+    /// a true use well above the commanded one is force tracking, not the estimate.
+    pub friction_use_commanded: f64,
 }
 
 impl WalkFoothold {
@@ -193,6 +201,8 @@ impl WalkFoothold {
             slides,
             time_s: r.time_s,
             stance_slip_m: 0.0,
+            friction_use_true: 0.0,
+            friction_use_commanded: 0.0,
         }
     }
 
@@ -265,6 +275,16 @@ pub fn walk_world(
     Ok(world)
 }
 
+/// `|f_t| / (mu f_n)` of force `f` (on the robot, N) against the cone of unit normal `n`
+/// and coefficient `mu` (infinite for a force that pulls).
+fn friction_use(f: &Vector3<f64>, n: &Vector3<f64>, mu: f64) -> f64 {
+    let fn_ = n.dot(f);
+    if fn_ <= 0.0 {
+        return f64::INFINITY;
+    }
+    (f - n * fn_).norm() / (mu * fn_)
+}
+
 /// Walks `settings.length_m` along world x over the seeded wedge field with the robot
 /// `model` (its robot file's `[gait]` overrides `robot_gait`), calling `on_foothold` after
 /// every foothold decision.
@@ -334,6 +354,7 @@ pub fn walk(
             }
         }
         let legs = out.legs;
+        let commanded = out.forces.as_ref().map(|f| f.f_W);
         world.step_control_period()?;
         let record = world.record();
         for leg in Leg::ALL {
@@ -342,6 +363,18 @@ pub fn walk(
                 report.max_stance_slip_m = report.max_stance_slip_m.max(record.slip_m[i]);
                 if let Some(f) = standing_on[i].and_then(|k| report.footholds.get_mut(k)) {
                     f.stance_slip_m = f.stance_slip_m.max(record.slip_m[i]);
+                    let foot = &world.ground_truth().feet[i];
+                    if foot.normal_force() > 1.0
+                        && let Some(t) = world.terrain().surface_at(foot.p_W.x, foot.p_W.y)
+                    {
+                        let n = t.normal_W.into_inner();
+                        f.friction_use_true =
+                            f.friction_use_true.max(friction_use(&foot.f_W, &n, t.mu));
+                        if let Some(c) = commanded {
+                            f.friction_use_commanded =
+                                f.friction_use_commanded.max(friction_use(&c[i], &n, t.mu));
+                        }
+                    }
                 }
             } else {
                 standing_on[i] = None;

@@ -127,13 +127,15 @@ pub struct StanceForceSettings {
 /// The stance-force and probe-cap problems are tiny (13–25 unknowns) and well scaled
 /// (forces in N, weights chosen so the wrench rows are of one size). Equilibration
 /// (rescaling the data) and dynamic regularisation are made for large, badly scaled
-/// problems; here they cost time and buy nothing, so they are off: the 4-foot solve then
-/// takes about 0.65 of the time with clarabel's defaults (criterion medians 289 µs against
-/// 445 µs in one run on the development machine). Iterative refinement stays on: without
-/// it clarabel calls a barely feasible stance (the largest slide force 2.6 N) infeasible,
-/// which `tests/probe_cap.rs` catches, and it costs no measurable time. With these
-/// defaults the accuracy tests (cone violation, squeeze forces against the closed form,
-/// the 10 000-instance proptests, infeasible requests reported) keep their bounds. `cargo bench --bench wbc` compares
+/// problems; here they buy nothing, so they are off. They cost little either: measured
+/// interleaved on the development machine (the 64 seeded 4-foot least-squares problems of
+/// the wbc bench, 30 rounds), clarabel's defaults took 500 µs per solve and 12.1
+/// iterations, these defaults 466 µs and 11.5. Iterative refinement is what costs time
+/// (off: 311 µs, 0.62 of the defaults), but it stays on: without it clarabel calls a
+/// barely feasible stance (the largest slide force 2.6 N) infeasible, which
+/// `tests/probe_cap.rs` catches. With these defaults the accuracy tests (cone violation,
+/// squeeze forces against the closed form, the 10 000-instance proptests, infeasible
+/// requests reported) keep their bounds. `cargo bench --bench wbc` compares
 /// `stance_socp/cone_4_feet` (these defaults) with `cone_4_feet_clarabel_defaults`
 /// ([`SolverNumerics::clarabel_defaults`]) in one run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

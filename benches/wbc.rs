@@ -1,8 +1,9 @@
 //! Benchmarks of the whole-body controller, side by side in one run:
 //! the stance-force SOCP for 3 and 4 feet with the reused solver (exact cone), the 4-foot
-//! problems again with clarabel's default numerics (`cone_4_feet_clarabel_defaults`, the
-//! baseline of the tuned defaults; `HF_BENCH_NUMERICS=e,i,s,d` adds one more 4-foot run
-//! with those flags of `SolverNumerics`, 1 or 0), the same
+//! problems again with clarabel's default numerics explicitly (`cone_4_feet_clarabel_defaults`,
+//! the baseline for any change of `SolverNumerics::default`, today the same numerics;
+//! `HF_BENCH_NUMERICS=e,i,s,d` adds one more 4-foot run with those flags of
+//! `SolverNumerics`, 1 or 0), the same
 //! problems with the 4-sided inscribed pyramid (linear constraints, also clarabel), and
 //! the whole control tick (kinematics + SOCP + torques), and the probe-cap SOCP (the
 //! largest slide normal force for one direction, one solve). Before timing, prints how
@@ -93,8 +94,8 @@ fn pyramid_tracking_failures() {
 fn bench_socp(c: &mut Criterion) {
     pyramid_tracking_failures();
     let mut group = c.benchmark_group("stance_socp");
-    // The tuned numerics (the defaults) for both friction models, and the same cone
-    // problems with clarabel's own defaults: the baseline of the ratio.
+    // The default numerics for both friction models, and the same cone problems with
+    // clarabel's own defaults: the baseline of the ratio.
     let mut cases = Vec::new();
     for model in [FrictionModel::Cone, FrictionModel::InscribedPyramid] {
         for feet in [3usize, 4] {

@@ -117,53 +117,42 @@ pub struct StanceForceSettings {
     /// Default 1e-6.
     pub exact_residual_rel: f64,
     /// clarabel's numerical safeguards (equilibration, regularisation, iterative
-    /// refinement). Default [`SolverNumerics::default`]: the ones this small, well-scaled
-    /// problem does not need are off.
+    /// refinement). Default [`SolverNumerics::default`]: clarabel's own.
     pub numerics: SolverNumerics,
 }
 
 /// clarabel's numerical safeguards for the controller's SOCPs.
 ///
-/// The stance-force and probe-cap problems are tiny (13–25 unknowns) and well scaled
-/// (forces in N, weights chosen so the wrench rows are of one size). Equilibration
-/// (rescaling the data) and dynamic regularisation are made for large, badly scaled
-/// problems; here they buy nothing, so they are off. They cost little either: measured
-/// interleaved on the development machine (the 64 seeded 4-foot least-squares problems of
-/// the wbc bench, 30 rounds), clarabel's defaults took 500 µs per solve and 12.1
-/// iterations, these defaults 466 µs and 11.5. Iterative refinement is what costs time
-/// (off: 311 µs, 0.62 of the defaults), but it stays on: without it clarabel calls a
-/// barely feasible stance (the largest slide force 2.6 N) infeasible, which
-/// `tests/probe_cap.rs` catches. With these defaults the accuracy tests (cone violation,
-/// squeeze forces against the closed form, the 10 000-instance proptests, infeasible
-/// requests reported) keep their bounds. `cargo bench --bench wbc` compares
-/// `stance_socp/cone_4_feet` (these defaults) with `cone_4_feet_clarabel_defaults`
-/// ([`SolverNumerics::clarabel_defaults`]) in one run.
+/// Default: clarabel's own defaults, every safeguard on. Measured interleaved on the
+/// development machine (the 64 seeded 4-foot least-squares problems of the wbc bench, 30
+/// rounds): clarabel's defaults took 500 µs per solve and 12.1 iterations; equilibration
+/// and dynamic regularisation off, 466 µs and 11.5 (0.93, not worth a change of every
+/// walk's forces); iterative refinement off as well, 311 µs (0.62) — but then clarabel
+/// calls a barely feasible stance (the largest slide force 2.6 N) infeasible, which
+/// `tests/probe_cap.rs` catches. `cargo bench --bench wbc` compares
+/// `stance_socp/cone_4_feet` (the defaults) with `cone_4_feet_clarabel_defaults`
+/// ([`SolverNumerics::clarabel_defaults`], the same unless the defaults change) in one run;
+/// `HF_BENCH_NUMERICS=e,i,s,d` adds a run of another combination.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SolverNumerics {
     /// Ruiz equilibration of the problem data (clarabel's `equilibrate_enable`).
-    /// Default false.
+    /// Default true.
     pub equilibrate: bool,
     /// Iterative refinement of each KKT solve (`iterative_refinement_enable`).
     /// Default true.
     pub iterative_refinement: bool,
     /// Static regularisation of the KKT matrix (`static_regularization_enable`).
-    /// Default true: it keeps the factorisation of the quasi-definite KKT system
-    /// well-posed and costs nothing per iteration.
+    /// Default true.
     pub static_regularization: bool,
     /// Dynamic regularisation of small pivots (`dynamic_regularization_enable`).
-    /// Default false.
+    /// Default true.
     pub dynamic_regularization: bool,
 }
 
 impl Default for SolverNumerics {
     fn default() -> Self {
-        Self {
-            equilibrate: false,
-            iterative_refinement: true,
-            static_regularization: true,
-            dynamic_regularization: false,
-        }
+        Self::clarabel_defaults()
     }
 }
 

@@ -84,7 +84,12 @@ pub struct GaitSettings {
     /// acceptable foothold, or no progress): the stuck foot goes back to the foothold it
     /// stood on and the walk heads for a point one stance width to the side, away from
     /// that foot, so the stuck foot moves onto the track its opposite foot walked.
-    /// 0 turns detours off. Default 2.
+    /// 0 turns detours off. Default 0 (off): measured on the crate's robot, the wedge
+    /// fields of seeds 4 and 5 where the walk stops without them, detours (2 in a row)
+    /// turned the body only about 23°, the stuck foot met the same tile again (6 and 7
+    /// detours, no crossing) and stance feet slid 25–27 mm on steep, slippery tiles
+    /// while the robot turned on them. A lateral (crab) step and a controller margin for
+    /// force tracking are what a useful detour needs.
     pub max_detours: u32,
 }
 
@@ -107,7 +112,7 @@ impl Default for GaitSettings {
             landing_speed_mps: 0.2,
             settle_s: 0.3,
             max_steps_without_progress: 12,
-            max_detours: 2,
+            max_detours: 0,
         }
     }
 }

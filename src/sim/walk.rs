@@ -167,7 +167,8 @@ pub struct WalkFoothold {
     pub stance_slip_m: f64,
     /// Largest friction use of the simulator's true contact force while the foot stood
     /// here: `|f_t| / (mu* f_n)` against the true cone of the tile under the contact point
-    /// (1 = at the edge of the true cone; evaluation only, 0 for no stance).
+    /// (1 = at the edge of the true cone; infinite for a force that does not press on that
+    /// tile, as against a step's face, `null` in JSON; evaluation only, 0 for no stance).
     pub friction_use_true: f64,
     /// The same for the controller's commanded (SOCP) force of that foot, against the same
     /// true cone. Above 1 the command itself left the true cone (the estimate was wrong);

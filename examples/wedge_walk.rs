@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use haptic_foothold::locomotion::{FootholdDecision, RobotFile};
+use haptic_foothold::locomotion::{FootholdDecision, RobotFile, stance_size};
 use haptic_foothold::sim::terrain::{Terrain, TerrainSettings};
 use haptic_foothold::sim::{WalkFoothold, WalkReport, WalkSettings, walk};
 use plotters::prelude::*;
@@ -162,14 +162,15 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     let resolved = s
         .resolve(&model, &robot.gait)
         .map_err(|e| format!("invalid settings for {}: {e}", robot_path.display()))?;
+    let (length, width) = stance_size(&resolved.gait.nominal_feet_B);
     println!(
         "Robot {}: {:.2} kg, body height {:.3} m, stride {:.3} m, stance {:.3} x {:.3} m",
         robot_path.display(),
         model.total_mass(),
         resolved.gait.body_height_m,
         resolved.gait.stride_m,
-        resolved.gait.nominal_feet_B[0][0] - resolved.gait.nominal_feet_B[2][0],
-        resolved.gait.nominal_feet_B[0][1] - resolved.gait.nominal_feet_B[1][1],
+        length,
+        width,
     );
     println!(
         "Wedge walk: seed {}, {:.1} m, {} (inclination {:?} rad, mu {:?}, tiles {} m)",

@@ -26,6 +26,7 @@ use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::error::{LocomotionError, Result};
+use super::geometry::stance_size;
 use super::probe::{ProbeDriver, proprioceptive_foot_state, stance_contacts};
 use super::settings::ResolvedSettings;
 use crate::estimation::{
@@ -33,7 +34,7 @@ use crate::estimation::{
 };
 use crate::planning::{
     CrawlPlanner, Decision, HapticPlugin, NextStance, PlannedStep, RejectReason, SwingTrajectory,
-    support_point,
+    feet_centre, support_point,
 };
 use crate::wbc::{
     Controller, Leg, LegCommand, RobotData, RobotModel, RobotState, StanceForces, SwingCommand,
@@ -629,12 +630,10 @@ impl HapticCrawl {
             return false;
         };
         let feet_B = &self.settings.gait.nominal_feet_B;
-        let width =
-            0.5 * ((feet_B[0][1] - feet_B[1][1]).abs() + (feet_B[2][1] - feet_B[3][1]).abs());
+        let (_, width) = stance_size(feet_B);
         let side = feet_B[leg.index()][1].signum();
         let left = Vector2::new(-u.y, u.x);
-        let feet = self.feet();
-        let centre = feet.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+        let centre = feet_centre(&self.feet());
         let ahead = u * self.settings.planner.heading_lookahead_m - left * (side * width);
         let waypoint_W = Vector3::new(centre.x + ahead.x, centre.y + ahead.y, centre.z);
         self.detour_W = Some(waypoint_W);
@@ -928,7 +927,7 @@ impl HapticCrawl {
         // A detour's waypoint is passed once the feet's centre is level with it along the
         // walk (or the planner calls it reached); then the walk heads for the goal again.
         if let Some(w) = self.detour_W {
-            let centre = feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+            let centre = feet_centre(&feet_W);
             if self.progress(&centre).0 >= self.progress(&w).0 {
                 self.detour_W = None;
             }
@@ -960,7 +959,7 @@ impl HapticCrawl {
         {
             *slot = feet[l.index()].xy();
         }
-        let centre = feet.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+        let centre = feet_centre(&feet);
         let margin = self.settings.gait.com_margin_m;
         let target = match support_point(&tri, &centre.xy(), margin) {
             Ok(p) => p,

@@ -114,6 +114,16 @@ impl RobotFacts {
     }
 }
 
+/// Length and width of the stance `feet` (base frame x-y, by [`crate::wbc::Leg::index`]),
+/// m: the mean of the left and right sides' front-to-hind distances, and the mean of the
+/// front and hind pairs' left-to-right distances.
+pub fn stance_size(feet: &[[f64; 2]; 4]) -> (f64, f64) {
+    (
+        0.5 * ((feet[0][0] - feet[2][0]) + (feet[1][0] - feet[3][0])),
+        0.5 * ((feet[0][1] - feet[1][1]).abs() + (feet[2][1] - feet[3][1]).abs()),
+    )
+}
+
 /// The smallest inradius of the four support triangles of `feet` (x-y), m.
 pub fn min_support_inradius(feet: &[[f64; 2]; 4]) -> f64 {
     let mut r = f64::INFINITY;

@@ -28,7 +28,7 @@ pub use crawl::{
     StopReason, TickOutput,
 };
 pub use error::LocomotionError;
-pub use geometry::RobotFacts;
+pub use geometry::{RobotFacts, stance_size};
 pub use probe::{ProbeDriver, ProbeSettings, ProbeTick, proprioceptive_foot_state};
 pub use robot_file::{GaitOverrides, RobotFile, RobotFileError};
 pub use settings::{GaitSettings, LocomotionSettings, ResolvedGait, ResolvedSettings, RobotScale};

@@ -13,7 +13,8 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{LocomotionError, Result};
 use super::geometry::{
-    RobotFacts, STRIDE_OF_STANCE_LENGTH, composite_inertia, min_support_inradius, standing_pose,
+    RobotFacts, STRIDE_OF_STANCE_LENGTH, composite_inertia, min_support_inradius, stance_size,
+    standing_pose,
 };
 use super::probe::ProbeSettings;
 use super::robot_file::GaitOverrides;
@@ -383,7 +384,7 @@ impl LocomotionSettings {
         let mass_ratio = facts.mass_kg / ref_facts.mass_kg;
         let inradius = min_support_inradius(&feet);
         let inradius_ratio = inradius / min_support_inradius(&REFERENCE_FEET_B);
-        let stance_length = 0.5 * ((feet[0][0] - feet[2][0]) + (feet[1][0] - feet[3][0]));
+        let (stance_length, _) = stance_size(&feet);
         let stride = pick(
             g.stride_m,
             file.stride_m,

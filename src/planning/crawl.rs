@@ -148,6 +148,11 @@ impl CrawlPlanner {
     }
 }
 
+/// The centre (mean) of four foot positions, world, m.
+pub fn feet_centre(feet_W: &[Vector3<f64>; 4]) -> Vector3<f64> {
+    feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0
+}
+
 /// Incentre and inradius of the horizontal triangle `a, b, c`.
 pub fn incentre(a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>) -> (Vector2<f64>, f64) {
     let (la, lb, lc) = ((b - c).norm(), (c - a).norm(), (a - b).norm());
@@ -218,7 +223,7 @@ impl FootstepPlanner for CrawlPlanner {
         }
         finite_vec("goal", goal_W)?;
         // Progress is measured at the centre of the four feet: the base follows it.
-        let centre_feet = feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+        let centre_feet = feet_centre(feet_W);
         let to_goal = Vector2::new(goal_W.x - centre_feet.x, goal_W.y - centre_feet.y);
         let distance = to_goal.norm();
         if distance <= self.settings.goal_tolerance_m {

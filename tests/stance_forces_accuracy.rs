@@ -305,6 +305,14 @@ fn bad_input_and_settings_are_rejected() {
             wrench_weights: [1.0, 1.0, 0.0, 1.0, 1.0, 1.0],
             ..Default::default()
         },
+        StanceForceSettings {
+            friction_margin_rad: -0.01,
+            ..Default::default()
+        },
+        StanceForceSettings {
+            friction_margin_rad: f64::INFINITY,
+            ..Default::default()
+        },
     ] {
         assert!(StanceForceSolver::new(bad.clone()).is_err(), "{bad:?}");
     }
@@ -318,4 +326,67 @@ fn bad_input_and_settings_are_rejected() {
         serde_json::from_str(r#"{"max_normal_force_n": 500.0}"#).unwrap();
     assert_eq!(partial.max_normal_force_n, 500.0);
     assert!(serde_json::from_str::<StanceForceSettings>(r#"{"max_normal_force": 500.0}"#).is_err());
+}
+
+/// With a friction margin the forces stay inside the narrowed cone
+/// `tan(max(atan(mu) - margin, atan(mu)/2))`, which is what `mu_used` reports; a wrench
+/// that needs more friction than the narrowed cones give is missed, not produced.
+#[test]
+fn friction_margin_narrows_every_cone() {
+    let margin = 0.05;
+    let settings = StanceForceSettings {
+        friction_margin_rad: margin,
+        ..nominal_settings()
+    };
+    let mut solver = StanceForceSolver::new(settings).unwrap();
+    let mut plain = StanceForceSolver::new(nominal_settings()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut at_edge, mut missed_more) = (0, 0);
+    for trial in 0..300 {
+        let swing = (trial % 2 == 1).then(|| rng.random_range(0..4));
+        let mut feet = random_feet(&mut rng, 0.4);
+        for f in feet.iter_mut() {
+            f.2 = rng.random_range(0.05..1.0);
+        }
+        let inst = instance(&feet, swing, 0.0);
+        // Large horizontal requests, so that the cones are active.
+        let w = Vector6::new(
+            rng.random_range(-150.0..150.0),
+            rng.random_range(-150.0..150.0),
+            rng.random_range(200.0..450.0),
+            rng.random_range(-20.0..20.0),
+            rng.random_range(-20.0..20.0),
+            rng.random_range(-20.0..20.0),
+        );
+        let pb = StanceProblem {
+            contacts: inst.contacts,
+            p_WCom: inst.p_WCom,
+            wrench_des: w,
+            external: &[],
+            tracking: Tracking::LeastSquares,
+        };
+        let sol = solver.solve(&pb).unwrap();
+        let free = plain.solve(&pb).unwrap();
+        for i in 0..4 {
+            let Some(c) = &inst.contacts[i] else {
+                assert_eq!(sol.f_W[i], Vector3::zeros());
+                continue;
+            };
+            let half = c.cone.mu().atan();
+            let mu = (half - margin).max(0.5 * half).tan();
+            assert!((sol.mu_used[i] - mu).abs() < 1e-12, "mu_used {}", sol.mu_used[i]);
+            let f = sol.f_W[i];
+            let f_n = c.cone.normal().dot(&f);
+            let f_t = (f - c.cone.normal().into_inner() * f_n).norm();
+            assert!(f_t <= mu * f_n + 1e-9 * f.norm().max(1.0), "trial {trial} foot {i}");
+            if f_t > 0.99 * mu * f_n {
+                at_edge += 1;
+            }
+        }
+        if sol.wrench_residual.norm() > free.wrench_residual.norm() + 1e-3 {
+            missed_more += 1;
+        }
+    }
+    assert!(at_edge > 100, "only {at_edge} forces at the narrowed edge");
+    assert!(missed_more > 20, "the margin changed only {missed_more} answers");
 }

@@ -42,7 +42,10 @@ pub struct ControllerSettings {
     /// (the feed-forward force is not limited): a swing foot that hits an unseen edge
     /// pushes the robot with at most this. Default 30.
     pub max_swing_impedance_force_n: f64,
-    /// The stance-force SOCP. Default [`StanceForceSettings::default`].
+    /// The stance-force SOCP. Default [`StanceForceSettings::default`] with
+    /// `friction_margin_rad` 0.03 (the haptic judge's margin, so that the forces keep room
+    /// for tracking error: measured on the compact robot without it, the commanded force
+    /// used 0.90–0.94 of the true cone and the contact force 1.00).
     pub stance: StanceForceSettings,
 }
 
@@ -55,7 +58,10 @@ impl Default for ControllerSettings {
             kd_angular: [40.0, 40.0, 30.0],
             torque_limit_fraction: 1.0,
             max_swing_impedance_force_n: 30.0,
-            stance: StanceForceSettings::default(),
+            stance: StanceForceSettings {
+                friction_margin_rad: 0.03,
+                ..StanceForceSettings::default()
+            },
         }
     }
 }

@@ -507,7 +507,12 @@ impl ProbeCapSolver {
             let i = leg.index();
             if let Some(c) = &problem.contacts[i] {
                 finite_all("contact position", c.p_WF.iter())?;
-                let (n, t1, t2, mu) = cone_terms(self.settings.cone_mode, leg, c)?;
+                let (n, t1, t2, mu) = cone_terms(
+                    self.settings.cone_mode,
+                    self.settings.friction_margin_rad,
+                    leg,
+                    c,
+                )?;
                 v.n[i] = n;
                 v.t1[i] = t1;
                 v.t2[i] = t2;

@@ -18,20 +18,28 @@
 //! surface frame. [`FrictionModel::InscribedPyramid`] replaces it by the 4 faces
 //! `|t_k·f| <= (mu/√2) n·f` (the pyramid whose edges touch the cone) for comparison.
 //!
-//! **Slack formulation.** The least-squares cost is written with 6 extra unknowns
-//! `y = W^½ (G f - w)` bound by equality rows, so that the cost is `½ ||y||² + ½ eps ||f||²`
-//! without the constant `½ wᵀ W w`. clarabel's relative duality gap is measured against
-//! the cost; with the constant in it, the gap tolerance is reached while the internal
-//! (squeeze) forces, which only the small `eps` term fixes, are still off by ~0.3 N.
-//! Without it, and with the gap tolerance of [`StanceForceSettings::tol_gap`], they are
-//! right to well below 1e-3 N (tested against the closed-form solution).
+//! **Least squares, measured from its unconstrained optimum.** In
+//! [`Tracking::LeastSquares`] the unknowns are `g_i`, foot i's force in its cone frame
+//! `R_i = [t1 t2 n]`, measured from `f0`, the minimiser without cones or bounds:
+//! `f_i = f0_i + R_i g_i`, with `f0 = Gᵀ (G Gᵀ + eps W⁻¹)⁻¹ w` (one 6×6 Cholesky solve).
+//! The cost is then `½ gᵀ P g` with `P = (GR)ᵀ W (GR) + eps I` (dense 12×12) and no
+//! linear term: the true cost less its value at `f0`, zero when nothing is active. This
+//! keeps out the constant `½ wᵀ W w` (~1e5 for a standing robot) against which clarabel's
+//! relative duality gap would stop with the internal (squeeze) forces, which only the
+//! small `eps` term fixes, off by ~0.3 N; with it out they are right to well below
+//! 1e-3 N (tested against the closed-form solution). In the cone frame each cone is
+//! `||(g_t1, g_t2)|| <= mu g_n` and each bound acts on `g_n` alone (one entry of `A` per
+//! row); `f0` moves to `b`. The KKT system is 32×32 (the former formulation with 6 slack
+//! unknowns `y = W^½ (G f - w)` and 6 equality rows was 44×44 and took 1.12× the
+//! instructions with the same numerics). [`Tracking::Exact`] keeps `f` in world and the
+//! rows `G f = w`.
 //!
 //! **Set up once.** One clarabel solver per tracking mode is built in
 //! [`StanceForceSolver::new`], with presolve and verbose off and a fixed sparsity
 //! pattern: every foot keeps its rows whether it is in stance or not (a swing foot's
 //! columns of `G` are zero and its bounds are `0 <= n·f <= 1 N`, so its optimum is
 //! exactly zero, and zero is what is reported). Each
-//! [`StanceForceSolver::solve`] only rewrites the values of `A` and `b`.
+//! [`StanceForceSolver::solve`] only rewrites the values of `P`, `A` and `b`.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -100,7 +108,8 @@ pub struct StanceForceSettings {
     /// Cone or inscribed pyramid. Default [`FrictionModel::Cone`].
     pub friction_model: FrictionModel,
     /// clarabel's absolute and relative duality-gap tolerance (dimensionless). Default
-    /// 1e-8: with the slack formulation and the default `regularization`, squeeze forces
+    /// 1e-8: with the unknowns measured from the unconstrained optimum and the default
+    /// `regularization`, squeeze forces
     /// come out right to ~1e-5 N; 1e-9 and below make clarabel stall
     /// (`InsufficientProgress`) on some problems with active bounds.
     pub tol_gap: f64,
@@ -117,33 +126,53 @@ pub struct StanceForceSettings {
     /// Default 1e-6.
     pub exact_residual_rel: f64,
     /// clarabel's numerical safeguards (equilibration, regularisation, iterative
-    /// refinement). Default [`SolverNumerics::default`]: clarabel's own.
+    /// refinement). Default [`SolverNumerics::tuned`].
     pub numerics: SolverNumerics,
+    /// Every stance cone's half-angle is narrowed by this, rad, after the cone mode:
+    /// the coefficient used is `tan(max(atan(mu) - margin, atan(mu)/2))`. Room for the
+    /// error between the commanded and the produced contact force. Default 0 here (a bare
+    /// SOCP uses its cones to their edge); [`super::ControllerSettings::default`] sets
+    /// 0.03, the margin the haptic plugin's judge keeps
+    /// ([`crate::planning::HapticPluginSettings::friction_margin_rad`]), so that every
+    /// stance the judge accepted stays feasible for the controller. In `[0, 0.5]`.
+    pub friction_margin_rad: f64,
 }
 
 /// clarabel's numerical safeguards for the controller's SOCPs.
 ///
-/// Default: clarabel's own defaults, every safeguard on. Measured interleaved on the
-/// development machine (the 64 seeded 4-foot least-squares problems of the wbc bench, 30
-/// rounds): clarabel's defaults took 500 µs per solve and 12.1 iterations; equilibration
-/// and dynamic regularisation off, 466 µs and 11.5 (0.93, not worth a change of every
-/// walk's forces); iterative refinement off as well, 311 µs (0.62) — but then clarabel
-/// calls a barely feasible stance (the largest slide force 2.6 N) infeasible, which
-/// `tests/probe_cap.rs` catches. `cargo bench --bench wbc` compares
-/// `stance_socp/cone_4_feet` (the defaults) with `cone_4_feet_clarabel_defaults`
-/// ([`SolverNumerics::clarabel_defaults`], the same unless the defaults change) in one run;
+/// Default ([`SolverNumerics::tuned`]): static regularisation, equilibration and iterative
+/// refinement off, dynamic regularisation on. Why, for these tiny, well-scaled problems:
+/// - **Static regularisation** adds `1e-8` to the KKT diagonal, against a cost curvature of
+///   `eps = 1e-6` (the regularisation) in the directions of the squeeze forces: 1 % of
+///   it, which iterative refinement then has to undo (~3 extra KKT solves per solve,
+///   measured), and with the dense `P` of the least-squares problem clarabel stops with
+///   `InsufficientProgress` on 14 of the 64 bench problems. Without it the factorisation is
+///   exact: `P` is positive definite (`eps > 0`) and the cone blocks negative definite, so
+///   the quasi-definite LDLᵀ exists; dynamic regularisation stays on for the zero pivots of
+///   the equality rows of [`Tracking::Exact`].
+/// - **Iterative refinement** then has nothing left to correct.
+/// - **Equilibration**: the data are already scaled in N and m; it cost 1.6 more
+///   iterations per solve (11.5 without, 13.1 with).
+///
+/// Measured by instruction count (valgrind, deterministic) on the 64 seeded 4-foot
+/// least-squares problems of the wbc bench: these numerics 947 k instructions per solve
+/// (11.5 iterations); clarabel's defaults on the same formulation 1660 k (0.57×, and 14
+/// stalls), on the former slack formulation 1851 k (0.51×). The optimum is the same:
+/// the cost of every solution is within 2e-9 of the former formulation's (and up to 1e-6
+/// below it). `cargo bench --bench wbc` compares `stance_socp/cone_4_feet` with
+/// `cone_4_feet_clarabel_defaults` ([`SolverNumerics::clarabel_defaults`]) in one run;
 /// `HF_BENCH_NUMERICS=e,i,s,d` adds a run of another combination.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SolverNumerics {
     /// Ruiz equilibration of the problem data (clarabel's `equilibrate_enable`).
-    /// Default true.
+    /// Default false.
     pub equilibrate: bool,
     /// Iterative refinement of each KKT solve (`iterative_refinement_enable`).
-    /// Default true.
+    /// Default false.
     pub iterative_refinement: bool,
     /// Static regularisation of the KKT matrix (`static_regularization_enable`).
-    /// Default true.
+    /// Default false.
     pub static_regularization: bool,
     /// Dynamic regularisation of small pivots (`dynamic_regularization_enable`).
     /// Default true.
@@ -152,11 +181,22 @@ pub struct SolverNumerics {
 
 impl Default for SolverNumerics {
     fn default() -> Self {
-        Self::clarabel_defaults()
+        Self::tuned()
     }
 }
 
 impl SolverNumerics {
+    /// The crate's default: exact factorisation (no static regularisation), no
+    /// refinement, no equilibration, dynamic regularisation on (see the type's docs).
+    pub fn tuned() -> Self {
+        Self {
+            equilibrate: false,
+            iterative_refinement: false,
+            static_regularization: false,
+            dynamic_regularization: true,
+        }
+    }
+
     /// clarabel's own defaults (every safeguard on): the baseline of the benches.
     pub fn clarabel_defaults() -> Self {
         Self {
@@ -183,6 +223,7 @@ impl Default for StanceForceSettings {
             max_violation_rel: 1e-6,
             exact_residual_rel: 1e-6,
             numerics: SolverNumerics::default(),
+            friction_margin_rad: 0.0,
         }
     }
 }
@@ -239,6 +280,13 @@ impl StanceForceSettings {
             0.0,
             1.0,
             "[0, 1]",
+        )?;
+        in_range(
+            "friction_margin_rad",
+            self.friction_margin_rad,
+            0.0,
+            0.5,
+            "[0, 0.5] rad",
         )?;
         Ok(())
     }
@@ -301,13 +349,20 @@ impl StanceForces {
     }
 }
 
-/// Rows: equality rows first, then bounds (2 per foot), then pyramid faces (4 per
-/// foot, pyramid model only), then the second-order cones (3 per foot, cone model only).
+/// Rows: for [`Tracking::Exact`] the 6 equality rows `G f = w` first; then the bounds
+/// (2 per foot), then the pyramid faces (4 per foot, pyramid model only) or the
+/// second-order cones (3 per foot, cone model only).
 const EQ_ROWS: usize = 6;
-const BOUND_ROW0: usize = EQ_ROWS;
-const FACE_ROW0: usize = BOUND_ROW0 + 8;
 /// Upper normal-force bound of a swing foot's (decoupled) rows, N.
 const SWING_MAX_NORMAL_FORCE_N: f64 = 1.0;
+
+/// Number of equality rows of a tracking mode.
+fn eq_rows(tracking: Tracking) -> usize {
+    match tracking {
+        Tracking::LeastSquares => 0,
+        Tracking::Exact => EQ_ROWS,
+    }
+}
 
 /// The values of one tick, in the solver's terms.
 #[derive(Debug, Clone, Copy)]
@@ -321,6 +376,9 @@ struct TickValues {
     stance: [bool; 4],
     /// The wrench the ground forces must produce, `w_des - w_ext`.
     w: Vector6<f64>,
+    /// The point the unknowns are measured from (N, per foot): the unconstrained
+    /// least-squares optimum in [`Tracking::LeastSquares`], zero in [`Tracking::Exact`].
+    f0: [Vector3<f64>; 4],
 }
 
 impl TickValues {
@@ -339,14 +397,65 @@ impl TickValues {
             r,
             stance: [true; 4],
             w: Vector6::new(0.0, 0.0, 350.0, 0.0, 0.0, 0.0),
+            f0: [Vector3::new(0.0, 0.0, 87.5); 4],
         }
+    }
+
+    /// Sets `f0` to the minimiser of `½ ||G f - w||²_W + ½ eps ||f||²` without cones or
+    /// bounds: `f0 = Gᵀ (G Gᵀ + eps W⁻¹)⁻¹ w` (push-through identity; the 6×6 matrix is
+    /// positive definite for any stance, so its Cholesky factor exists).
+    ///
+    /// # Errors
+    /// [`WbcError::SolverSetup`] if the factorisation fails (it cannot for finite data).
+    fn set_unconstrained_optimum(&mut self, weights: &[f64; 6], eps: f64) -> Result<()> {
+        let mut m = nalgebra::Matrix6::<f64>::zeros();
+        for i in (0..4).filter(|&i| self.stance[i]) {
+            let rx = self.r[i].cross_matrix();
+            let mut gi = nalgebra::Matrix6x3::<f64>::zeros();
+            gi.fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&nalgebra::Matrix3::identity());
+            gi.fixed_view_mut::<3, 3>(3, 0).copy_from(&rx);
+            m += gi * gi.transpose();
+        }
+        for k in 0..6 {
+            m[(k, k)] += eps / weights[k];
+        }
+        let chol = m.cholesky().ok_or_else(|| WbcError::SolverSetup {
+            message: "internal: G Gᵀ + eps W⁻¹ is not positive definite".to_string(),
+        })?;
+        let lambda = chol.solve(&self.w);
+        let (lf, lt) = (
+            lambda.fixed_rows::<3>(0).into_owned(),
+            lambda.fixed_rows::<3>(3).into_owned(),
+        );
+        for i in 0..4 {
+            // [r]xᵀ λ_τ = λ_τ × r.
+            self.f0[i] = if self.stance[i] {
+                lf + lt.cross(&self.r[i])
+            } else {
+                Vector3::zeros()
+            };
+        }
+        Ok(())
     }
 }
 
 /// One clarabel problem (one tracking mode), set up once.
+///
+/// [`Tracking::LeastSquares`]: the unknowns are `d = f - f0`, measured from the
+/// unconstrained optimum `f0`, with `P = GᵀWG + eps I` (dense 12×12, rewritten each
+/// tick) and `q = 0`; the cost is then `½ dᵀ P d`, the true cost less its value at `f0`,
+/// which is zero when no cone or bound is active (why not `f` itself with
+/// `q = -GᵀWw`: that cost carries the constant `-½ wᵀWw`, ~1e5 for a standing robot,
+/// against which clarabel's relative gap stops with the squeeze forces off by ~0.3 N).
+/// The cones and bounds are shifted by `f0` (`b` changes, `A` keeps its per-foot
+/// blocks). The KKT system is 32×32 with the cone model.
+///
+/// [`Tracking::Exact`]: unknowns `f`, `P = eps I`, and the rows `G f = w`.
 struct Qp {
     solver: DefaultSolver<f64>,
     a: CscLayout,
+    p: CscLayout,
     b: Vec<f64>,
     tracking: Tracking,
 }
@@ -356,50 +465,50 @@ impl std::fmt::Debug for Qp {
         f.debug_struct("Qp")
             .field("tracking", &self.tracking)
             .field("nnz_A", &self.a.len())
+            .field("nnz_P", &self.p.len())
             .field("m", &self.b.len())
             .finish()
     }
 }
 
 impl Qp {
-    fn num_vars(tracking: Tracking) -> usize {
-        match tracking {
-            Tracking::LeastSquares => 18,
-            Tracking::Exact => 12,
-        }
-    }
-
-    fn num_rows(model: FrictionModel) -> usize {
-        match model {
-            FrictionModel::Cone => FACE_ROW0 + 12,
-            FrictionModel::InscribedPyramid => FACE_ROW0 + 16,
-        }
+    fn num_rows(model: FrictionModel, tracking: Tracking) -> usize {
+        eq_rows(tracking)
+            + 8
+            + match model {
+                FrictionModel::Cone => 12,
+                FrictionModel::InscribedPyramid => 16,
+            }
     }
 
     fn new(settings: &StanceForceSettings, tracking: Tracking) -> Result<Self> {
-        let n = Self::num_vars(tracking);
-        let m = Self::num_rows(settings.friction_model);
-        let v = TickValues::nominal();
-        let mut rec = Emitter::Record(Vec::new());
-        emit_A(settings, tracking, &v, &mut rec);
-        let entries = match rec {
-            Emitter::Record(e) => e,
-            Emitter::Write { .. } => Vec::new(),
+        let n = 12;
+        let m = Self::num_rows(settings.friction_model, tracking);
+        let mut v = TickValues::nominal();
+        if tracking == Tracking::LeastSquares {
+            v.set_unconstrained_optimum(&settings.wrench_weights, settings.regularization)?;
+        } else {
+            v.f0 = [Vector3::zeros(); 4];
+        }
+        let record = |emit: &dyn Fn(&mut Emitter<'_>)| {
+            let mut rec = Emitter::Record(Vec::new());
+            emit(&mut rec);
+            match rec {
+                Emitter::Record(e) => e,
+                Emitter::Write { .. } => Vec::new(),
+            }
         };
-        let (A, a) = CscLayout::build(m, n, &entries);
+        let a_entries = record(&|e| emit_A(settings, tracking, &v, e));
+        let p_entries = record(&|e| emit_P(settings, tracking, &v, e));
+        let (A, a) = CscLayout::build(m, n, &a_entries);
+        let (P, p) = CscLayout::build(n, n, &p_entries);
         let mut b = vec![0.0; m];
         fill_b(settings, tracking, &v, &mut b);
-        // P: eps on the forces, 1 on the slacks y (upper triangle: diagonal only).
-        let eps = settings.regularization;
-        let P = CscMatrix::new(
-            n,
-            n,
-            (0..=n).collect(),
-            (0..n).collect(),
-            (0..n).map(|i| if i < 12 { eps } else { 1.0 }).collect(),
-        );
         let q = vec![0.0; n];
-        let mut cones = vec![SupportedConeT::ZeroConeT(EQ_ROWS)];
+        let mut cones = Vec::with_capacity(6);
+        if tracking == Tracking::Exact {
+            cones.push(SupportedConeT::ZeroConeT(EQ_ROWS));
+        }
         match settings.friction_model {
             FrictionModel::Cone => {
                 cones.push(SupportedConeT::NonnegativeConeT(8));
@@ -411,6 +520,7 @@ impl Qp {
         Ok(Self {
             solver,
             a,
+            p,
             b,
             tracking,
         })
@@ -421,21 +531,28 @@ impl Qp {
         settings: &StanceForceSettings,
         v: &TickValues,
     ) -> Result<(SolverStatus, u32)> {
+        let internal = |what: &str, count: usize, len: usize| WbcError::SolverSetup {
+            message: format!("internal: {count} entries of {what} emitted, pattern has {len}"),
+        };
         let mut w = self.a.writer();
         emit_A(settings, self.tracking, v, &mut w);
         let count = w.count();
         if count != self.a.len() {
-            return Err(WbcError::SolverSetup {
-                message: format!(
-                    "internal: {count} entries emitted, pattern has {}",
-                    self.a.len()
-                ),
-            });
+            return Err(internal("A", count, self.a.len()));
+        }
+        let mut w = self.p.writer();
+        emit_P(settings, self.tracking, v, &mut w);
+        let count = w.count();
+        if count != self.p.len() {
+            return Err(internal("P", count, self.p.len()));
         }
         fill_b(settings, self.tracking, v, &mut self.b);
         let err = |e: clarabel::solver::DataUpdateError| WbcError::SolverSetup {
             message: e.to_string(),
         };
+        if self.tracking == Tracking::LeastSquares {
+            self.solver.update_P(&self.p.nzval).map_err(err)?;
+        }
         self.solver.update_A(&self.a.nzval).map_err(err)?;
         self.solver.update_b(&self.b).map_err(err)?;
         self.solver.solve();
@@ -443,35 +560,115 @@ impl Qp {
     }
 }
 
+/// Emits the upper triangle of `P` (always the same pattern, in the same order):
+/// `GᵀWG + eps I` in least squares (zero blocks for a swing foot but its `eps`), `eps I`
+/// in exact tracking.
+#[allow(non_snake_case)]
+fn emit_P(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e: &mut Emitter<'_>) {
+    let eps = settings.regularization;
+    if tracking == Tracking::Exact {
+        for k in 0..12 {
+            e.push(k, k, eps);
+        }
+        return;
+    }
+    let wf = nalgebra::Matrix3::from_diagonal(&Vector3::new(
+        settings.wrench_weights[0],
+        settings.wrench_weights[1],
+        settings.wrench_weights[2],
+    ));
+    let wt = nalgebra::Matrix3::from_diagonal(&Vector3::new(
+        settings.wrench_weights[3],
+        settings.wrench_weights[4],
+        settings.wrench_weights[5],
+    ));
+    // The columns of G for foot i in its cone frame `R_i = [t1 t2 n]`: `[R_i; [r_i]x R_i]`.
+    let frames = frames(v);
+    let torque_cols = std::array::from_fn::<_, 4, _>(|i| v.r[i].cross_matrix() * frames[i]);
+    for a in 0..4 {
+        for b in a..4 {
+            let on = if v.stance[a] && v.stance[b] { 1.0 } else { 0.0 };
+            // Block (a, b) of (GR)ᵀ W (GR).
+            let h = frames[a].transpose() * wf * frames[b]
+                + torque_cols[a].transpose() * wt * torque_cols[b];
+            for l in 0..3 {
+                for k in 0..3 {
+                    let (row, col) = (3 * a + k, 3 * b + l);
+                    if row > col {
+                        continue;
+                    }
+                    let mut val = on * h[(k, l)];
+                    if row == col {
+                        val += eps;
+                    }
+                    e.push(row, col, val);
+                }
+            }
+        }
+    }
+}
+
+/// The cone frames `R_i = [t1 t2 n]` (world) of the four feet.
+fn frames(v: &TickValues) -> [nalgebra::Matrix3<f64>; 4] {
+    std::array::from_fn(|i| nalgebra::Matrix3::from_columns(&[v.t1[i], v.t2[i], v.n[i]]))
+}
+
 /// Emits the entries of `A` (always the same pattern, in the same order).
 #[allow(non_snake_case)]
 fn emit_A(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e: &mut Emitter<'_>) {
-    let sw: [f64; 6] = match tracking {
-        Tracking::LeastSquares => settings.wrench_weights.map(f64::sqrt),
-        Tracking::Exact => [1.0; 6],
-    };
+    let (bound0, face0) = (eq_rows(tracking), eq_rows(tracking) + 8);
     for i in 0..4 {
         let col = 3 * i;
-        let (r, on) = (v.r[i], if v.stance[i] { 1.0 } else { 0.0 });
-        // Columns of G for f_i: force rows identity, torque rows [r]x.
-        // [r]x e_x = (0, rz, -ry), e_y -> (-rz, 0, rx), e_z -> (ry, -rx, 0).
-        e.push(0, col, sw[0] * on);
-        e.push(4, col, sw[4] * r.z * on);
-        e.push(5, col, -sw[5] * r.y * on);
-        e.push(1, col + 1, sw[1] * on);
-        e.push(3, col + 1, -sw[3] * r.z * on);
-        e.push(5, col + 1, sw[5] * r.x * on);
-        e.push(2, col + 2, sw[2] * on);
-        e.push(3, col + 2, sw[3] * r.y * on);
-        e.push(4, col + 2, -sw[4] * r.x * on);
+        if tracking == Tracking::Exact {
+            let (r, on) = (v.r[i], if v.stance[i] { 1.0 } else { 0.0 });
+            // Columns of G for f_i: force rows identity, torque rows [r]x.
+            // [r]x e_x = (0, rz, -ry), e_y -> (-rz, 0, rx), e_z -> (ry, -rx, 0).
+            e.push(0, col, on);
+            e.push(4, col, r.z * on);
+            e.push(5, col, -r.y * on);
+            e.push(1, col + 1, on);
+            e.push(3, col + 1, -r.z * on);
+            e.push(5, col + 1, r.x * on);
+            e.push(2, col + 2, on);
+            e.push(3, col + 2, r.y * on);
+            e.push(4, col + 2, -r.x * on);
+        }
+        if tracking == Tracking::LeastSquares {
+            // Unknowns g_i in the cone frame (f_i = f0_i + R_i g_i): the bounds act on
+            // g_n, the cone is `||(g_t1, g_t2)|| <= mu g_n` (the pyramid
+            // `|g_tk| <= (mu/√2) g_n`), shifted by f0 in `b`.
+            e.push(bound0 + 2 * i, col + 2, 1.0);
+            e.push(bound0 + 2 * i + 1, col + 2, -1.0);
+            match settings.friction_model {
+                FrictionModel::Cone => {
+                    let row = face0 + 3 * i;
+                    e.push(row, col + 2, -v.mu[i]);
+                    e.push(row + 1, col, -1.0);
+                    e.push(row + 2, col + 1, -1.0);
+                }
+                FrictionModel::InscribedPyramid => {
+                    let row = face0 + 4 * i;
+                    let k = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2;
+                    e.push(row, col, 1.0);
+                    e.push(row, col + 2, -k);
+                    e.push(row + 1, col, -1.0);
+                    e.push(row + 1, col + 2, -k);
+                    e.push(row + 2, col + 1, 1.0);
+                    e.push(row + 2, col + 2, -k);
+                    e.push(row + 3, col + 1, -1.0);
+                    e.push(row + 3, col + 2, -k);
+                }
+            }
+            continue;
+        }
         // Bounds: n·f <= f_max, -n·f <= -f_min.
         for c in 0..3 {
-            e.push(BOUND_ROW0 + 2 * i, col + c, v.n[i][c]);
-            e.push(BOUND_ROW0 + 2 * i + 1, col + c, -v.n[i][c]);
+            e.push(bound0 + 2 * i, col + c, v.n[i][c]);
+            e.push(bound0 + 2 * i + 1, col + c, -v.n[i][c]);
         }
         match settings.friction_model {
             FrictionModel::Cone => {
-                let row = FACE_ROW0 + 3 * i;
+                let row = face0 + 3 * i;
                 for c in 0..3 {
                     e.push(row, col + c, -v.mu[i] * v.n[i][c]);
                     e.push(row + 1, col + c, -v.t1[i][c]);
@@ -479,7 +676,7 @@ fn emit_A(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e:
                 }
             }
             FrictionModel::InscribedPyramid => {
-                let row = FACE_ROW0 + 4 * i;
+                let row = face0 + 4 * i;
                 let k = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2;
                 for c in 0..3 {
                     let kn = k * v.n[i][c];
@@ -491,21 +688,16 @@ fn emit_A(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e:
             }
         }
     }
-    if tracking == Tracking::LeastSquares {
-        for k in 0..6 {
-            e.push(k, 12 + k, -1.0);
-        }
-    }
 }
 
-/// Writes `b`.
+/// Writes `b`: the rows of `A` applied to `f0` moved to the right-hand side
+/// (`A (f0 + d) + s = b0` becomes `A d + s = b0 - A f0`).
 fn fill_b(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, b: &mut [f64]) {
-    for (k, bk) in b.iter_mut().take(6).enumerate() {
-        let s = match tracking {
-            Tracking::LeastSquares => settings.wrench_weights[k].sqrt(),
-            Tracking::Exact => 1.0,
-        };
-        *bk = s * v.w[k];
+    let (bound0, face0) = (eq_rows(tracking), eq_rows(tracking) + 8);
+    if tracking == Tracking::Exact {
+        for (k, bk) in b.iter_mut().take(EQ_ROWS).enumerate() {
+            *bk = v.w[k];
+        }
     }
     for i in 0..4 {
         // A swing foot: `0 <= n·f <= 1 N`. Its columns of G are zero, so only
@@ -517,14 +709,29 @@ fn fill_b(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, b:
         } else {
             (0.0, SWING_MAX_NORMAL_FORCE_N)
         };
-        b[BOUND_ROW0 + 2 * i] = hi;
-        b[BOUND_ROW0 + 2 * i + 1] = -lo;
-    }
-    for x in b.iter_mut().skip(FACE_ROW0) {
-        *x = 0.0;
+        let (n, f0) = (v.n[i], v.f0[i]);
+        let nf0 = n.dot(&f0);
+        b[bound0 + 2 * i] = hi - nf0;
+        b[bound0 + 2 * i + 1] = -lo + nf0;
+        match settings.friction_model {
+            FrictionModel::Cone => {
+                let row = face0 + 3 * i;
+                b[row] = v.mu[i] * nf0;
+                b[row + 1] = v.t1[i].dot(&f0);
+                b[row + 2] = v.t2[i].dot(&f0);
+            }
+            FrictionModel::InscribedPyramid => {
+                let row = face0 + 4 * i;
+                let kn = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * nf0;
+                let (a1, a2) = (v.t1[i].dot(&f0), v.t2[i].dot(&f0));
+                b[row] = -(a1 - kn);
+                b[row + 1] = -(-a1 - kn);
+                b[row + 2] = -(a2 - kn);
+                b[row + 3] = -(-a2 - kn);
+            }
+        }
     }
 }
-
 /// A cone in the solver's terms: normal `n`, tangents `t1`, `t2` (world), coefficient.
 pub(crate) type ConeTerms = (Vector3<f64>, Vector3<f64>, Vector3<f64>, f64);
 
@@ -571,7 +778,12 @@ pub(crate) fn clarabel_solver(
     Ok(solver)
 }
 
-pub(crate) fn cone_terms(mode: ConeMode, leg: Leg, c: &StanceContact) -> Result<ConeTerms> {
+pub(crate) fn cone_terms(
+    mode: ConeMode,
+    margin_rad: f64,
+    leg: Leg,
+    c: &StanceContact,
+) -> Result<ConeTerms> {
     let mu = match mode {
         ConeMode::Nominal => c.cone.mu(),
         ConeMode::Shrunk => c.cone.shrunk_mu().map_err(|_| WbcError::ConeTooUncertain {
@@ -579,6 +791,12 @@ pub(crate) fn cone_terms(mode: ConeMode, leg: Leg, c: &StanceContact) -> Result<
             mu: c.cone.mu(),
             delta_rad: c.cone.angle_error_bound(),
         })?,
+    };
+    let mu = if margin_rad > 0.0 {
+        let half_angle = mu.atan();
+        (half_angle - margin_rad).max(0.5 * half_angle).tan()
+    } else {
+        mu
     };
     let R = c.cone.frame();
     Ok((
@@ -638,6 +856,7 @@ impl StanceForceSolver {
             r: [Vector3::zeros(); 4],
             stance: [false; 4],
             w: problem.wrench_des,
+            f0: [Vector3::zeros(); 4],
         };
         for ext in problem.external {
             finite_all("external force", ext.f_W.iter().chain(ext.p_W.iter()))?;
@@ -649,7 +868,12 @@ impl StanceForceSolver {
             let i = leg.index();
             if let Some(c) = &problem.contacts[i] {
                 finite_all("contact position", c.p_WF.iter())?;
-                let (n, t1, t2, mu) = cone_terms(self.settings.cone_mode, leg, c)?;
+                let (n, t1, t2, mu) = cone_terms(
+                    self.settings.cone_mode,
+                    self.settings.friction_margin_rad,
+                    leg,
+                    c,
+                )?;
                 v.t1[i] = t1;
                 v.t2[i] = t2;
                 v.n[i] = n;
@@ -660,6 +884,12 @@ impl StanceForceSolver {
         }
         if !v.stance.iter().any(|&s| s) {
             return Err(WbcError::NoStanceFoot);
+        }
+        if problem.tracking == Tracking::LeastSquares {
+            v.set_unconstrained_optimum(
+                &self.settings.wrench_weights,
+                self.settings.regularization,
+            )?;
         }
         let qp = match problem.tracking {
             Tracking::LeastSquares => &mut self.least_squares,
@@ -682,7 +912,11 @@ impl StanceForceSolver {
             if !v.stance[i] {
                 continue;
             }
-            let f = Vector3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+            let xi = Vector3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+            let f = match problem.tracking {
+                Tracking::LeastSquares => v.f0[i] + v.t1[i] * xi.x + v.t2[i] * xi.y + v.n[i] * xi.z,
+                Tracking::Exact => xi,
+            };
             if !f.iter().all(|c| c.is_finite()) {
                 return Err(WbcError::SolverFailed { status });
             }

@@ -2,8 +2,11 @@
 //!
 //! 1. Per phase: the crate's robot walks a seeded wedge field in the simulator (default
 //!    0.6 m; `HF_BENCH_WALK_M` sets it) and every `HapticCrawl::step` is timed; the
-//!    table gives p50 / p99 / max per phase (stance, COM shift, swing, touch, slide, judge,
-//!    recall, landing). Percentiles of single ticks are what a real-time budget needs, so
+//!    measurements are recorded and replayed into a fresh layer with nothing between the
+//!    ticks (the layer is deterministic: the same phases, the same work; a phase mismatch
+//!    is an error). Two tables give p50 / p99 / max per phase (stance, COM shift, swing,
+//!    touch, slide, judge, recall, landing): the replay first, then the ticks as timed
+//!    inside the walk. Percentiles of single ticks are what a real-time budget needs, so
 //!    this part times with `Instant` rather than criterion.
 //! 2. criterion, side by side in one run: one standing tick of the layer
 //!    (`locomotion/standing_tick`) against the controller alone on the same state
@@ -30,6 +33,40 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i]
 }
 
+fn phase_name(p: PhaseKind) -> &'static str {
+    match p {
+        PhaseKind::Settling => "stance",
+        PhaseKind::ComShift => "com_shift",
+        PhaseKind::Swinging => "swing",
+        PhaseKind::Touching => "touch",
+        PhaseKind::Sliding => "slide",
+        PhaseKind::Judging => "judge",
+        PhaseKind::Recalling => "recall",
+        PhaseKind::Landing => "landing",
+        PhaseKind::Stopped => "stopped",
+    }
+}
+
+fn print_table(title: &str, times: &mut BTreeMap<String, Vec<f64>>, all: &mut Vec<f64>) {
+    println!("{title}");
+    println!(
+        "{:<10} {:>7} {:>8} {:>8} {:>8}",
+        "phase", "ticks", "p50", "p99", "max"
+    );
+    let all_name = "all".to_string();
+    for (name, v) in times.iter_mut().chain(std::iter::once((&all_name, all))) {
+        v.sort_by(f64::total_cmp);
+        println!(
+            "{:<10} {:>7} {:>8.1} {:>8.1} {:>8.1}",
+            name,
+            v.len(),
+            percentile(v, 0.5),
+            percentile(v, 0.99),
+            v.last().copied().unwrap_or(f64::NAN)
+        );
+    }
+}
+
 fn phase_table() -> Result<(), Box<dyn std::error::Error>> {
     let length: f64 = std::env::var("HF_BENCH_WALK_M")
         .ok()
@@ -45,53 +82,66 @@ fn phase_table() -> Result<(), Box<dyn std::error::Error>> {
     let mut world = walk_world(&model, &settings, &resolved)?;
     let cone = FrictionCone::new(Vector3::z(), settings.terrain.start_mu, 0.0)?;
     let goal = Vector3::new(settings.terrain.start_center_m[0] + length, 0.0, 0.0);
-    let mut crawl = HapticCrawl::new(&model, resolved, cone, goal)?;
-    let mut times: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    let mut all = Vec::new();
+    let mut crawl = HapticCrawl::new(&model, resolved.clone(), cone, goal)?;
+    // Pass 1: the walk in the simulator, every tick timed there (the simulator's step
+    // runs on the same core between ticks), and the measurements recorded.
+    let mut in_sim: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut states = Vec::new();
+    let mut phases = Vec::new();
     while !crawl.is_stopped() && world.time() < 300.0 && !world.record().fell {
         let state = world.sense();
         let before = crawl.phase();
         let t0 = Instant::now();
         let out = crawl.step(&state)?;
         let us = t0.elapsed().as_secs_f64() * 1e6;
-        let name = match before {
-            PhaseKind::Settling => "stance",
-            PhaseKind::ComShift => "com_shift",
-            PhaseKind::Swinging => "swing",
-            PhaseKind::Touching => "touch",
-            PhaseKind::Sliding => "slide",
-            PhaseKind::Judging => "judge",
-            PhaseKind::Recalling => "recall",
-            PhaseKind::Landing => "landing",
-            PhaseKind::Stopped => "stopped",
-        };
-        times.entry(name.to_string()).or_default().push(us);
-        all.push(us);
+        in_sim
+            .entry(phase_name(before).to_string())
+            .or_default()
+            .push(us);
+        states.push(state);
+        phases.push(before);
         world.apply(&out.tau)?;
         world.step_control_period()?;
     }
-    println!(
-        "locomotion tick by phase ({length} m walk, {:.1} s simulated, controller included), µs:",
-        world.time()
-    );
-    println!(
-        "{:<10} {:>7} {:>8} {:>8} {:>8}",
-        "phase", "ticks", "p50", "p99", "max"
-    );
-    for (name, v) in times
-        .iter_mut()
-        .chain(std::iter::once((&"all".to_string(), &mut all)))
-    {
-        v.sort_by(f64::total_cmp);
-        println!(
-            "{:<10} {:>7} {:>8.1} {:>8.1} {:>8.1}",
-            name,
-            v.len(),
-            percentile(v, 0.5),
-            percentile(v, 0.99),
-            v.last().copied().unwrap_or(f64::NAN)
-        );
+    // Pass 2: the same measurements replayed into a fresh layer, nothing else running
+    // between ticks (a robot's loop without a simulator). The layer is deterministic, so
+    // it goes through the same phases and does the same work.
+    let mut replay = HapticCrawl::new(&model, resolved, cone, goal)?;
+    let mut times: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut all = Vec::new();
+    let mut mismatched = 0usize;
+    for (state, phase) in states.iter().zip(&phases) {
+        let before = replay.phase();
+        if before != *phase {
+            mismatched += 1;
+        }
+        let t0 = Instant::now();
+        black_box(replay.step(black_box(state))?);
+        let us = t0.elapsed().as_secs_f64() * 1e6;
+        times
+            .entry(phase_name(before).to_string())
+            .or_default()
+            .push(us);
+        all.push(us);
     }
+    if mismatched > 0 {
+        return Err(format!("the replay left the walk's phases on {mismatched} ticks").into());
+    }
+    let mut all_in_sim: Vec<f64> = in_sim.values().flatten().copied().collect();
+    print_table(
+        &format!(
+            "locomotion tick by phase ({length} m walk, {:.1} s simulated, controller included), \
+             replayed without the simulator, µs:",
+            world.time()
+        ),
+        &mut times,
+        &mut all,
+    );
+    print_table(
+        "the same ticks timed inside the simulated walk (rapier's step between ticks), µs:",
+        &mut in_sim,
+        &mut all_in_sim,
+    );
     Ok(())
 }
 

@@ -374,11 +374,18 @@ fn friction_margin_narrows_every_cone() {
             };
             let half = c.cone.mu().atan();
             let mu = (half - margin).max(0.5 * half).tan();
-            assert!((sol.mu_used[i] - mu).abs() < 1e-12, "mu_used {}", sol.mu_used[i]);
+            assert!(
+                (sol.mu_used[i] - mu).abs() < 1e-12,
+                "mu_used {}",
+                sol.mu_used[i]
+            );
             let f = sol.f_W[i];
             let f_n = c.cone.normal().dot(&f);
             let f_t = (f - c.cone.normal().into_inner() * f_n).norm();
-            assert!(f_t <= mu * f_n + 1e-9 * f.norm().max(1.0), "trial {trial} foot {i}");
+            assert!(
+                f_t <= mu * f_n + 1e-9 * f.norm().max(1.0),
+                "trial {trial} foot {i}"
+            );
             if f_t > 0.99 * mu * f_n {
                 at_edge += 1;
             }
@@ -388,5 +395,8 @@ fn friction_margin_narrows_every_cone() {
         }
     }
     assert!(at_edge > 100, "only {at_edge} forces at the narrowed edge");
-    assert!(missed_more > 20, "the margin changed only {missed_more} answers");
+    assert!(
+        missed_more > 20,
+        "the margin changed only {missed_more} answers"
+    );
 }

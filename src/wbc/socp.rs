@@ -41,6 +41,7 @@
 //! exactly zero, and zero is what is reported). Each
 //! [`StanceForceSolver::solve`] only rewrites the values of `P`, `A` and `b`.
 
+use arrayvec::ArrayVec;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -458,12 +459,15 @@ struct Qp {
     p: CscLayout,
     b: Vec<f64>,
     tracking: Tracking,
+    /// The feet with unknowns, in column order (3 columns each).
+    feet: ArrayVec<usize, 4>,
 }
 
 impl std::fmt::Debug for Qp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Qp")
             .field("tracking", &self.tracking)
+            .field("feet", &self.feet)
             .field("nnz_A", &self.a.len())
             .field("nnz_P", &self.p.len())
             .field("m", &self.b.len())
@@ -472,19 +476,25 @@ impl std::fmt::Debug for Qp {
 }
 
 impl Qp {
-    fn num_rows(model: FrictionModel, tracking: Tracking) -> usize {
+    fn num_rows(model: FrictionModel, tracking: Tracking, feet: usize) -> usize {
         eq_rows(tracking)
-            + 8
+            + 2 * feet
             + match model {
-                FrictionModel::Cone => 12,
-                FrictionModel::InscribedPyramid => 16,
+                FrictionModel::Cone => 3 * feet,
+                FrictionModel::InscribedPyramid => 4 * feet,
             }
     }
 
-    fn new(settings: &StanceForceSettings, tracking: Tracking) -> Result<Self> {
-        let n = 12;
-        let m = Self::num_rows(settings.friction_model, tracking);
+    /// A problem with unknowns for `feet` only (the others are in swing).
+    fn new(settings: &StanceForceSettings, tracking: Tracking, feet: &[usize]) -> Result<Self> {
+        let feet: ArrayVec<usize, 4> = feet.iter().copied().collect();
+        let nf = feet.len();
+        let n = 3 * nf;
+        let m = Self::num_rows(settings.friction_model, tracking, nf);
         let mut v = TickValues::nominal();
+        for i in 0..4 {
+            v.stance[i] = feet.contains(&i);
+        }
         if tracking == Tracking::LeastSquares {
             v.set_unconstrained_optimum(&settings.wrench_weights, settings.regularization)?;
         } else {
@@ -498,12 +508,12 @@ impl Qp {
                 Emitter::Write { .. } => Vec::new(),
             }
         };
-        let a_entries = record(&|e| emit_A(settings, tracking, &v, e));
-        let p_entries = record(&|e| emit_P(settings, tracking, &v, e));
+        let a_entries = record(&|e| emit_A(settings, tracking, &feet, &v, e));
+        let p_entries = record(&|e| emit_P(settings, tracking, &feet, &v, e));
         let (A, a) = CscLayout::build(m, n, &a_entries);
         let (P, p) = CscLayout::build(n, n, &p_entries);
         let mut b = vec![0.0; m];
-        fill_b(settings, tracking, &v, &mut b);
+        fill_b(settings, tracking, &feet, &v, &mut b);
         let q = vec![0.0; n];
         let mut cones = Vec::with_capacity(6);
         if tracking == Tracking::Exact {
@@ -511,18 +521,25 @@ impl Qp {
         }
         match settings.friction_model {
             FrictionModel::Cone => {
-                cones.push(SupportedConeT::NonnegativeConeT(8));
-                cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(3), 4));
+                cones.push(SupportedConeT::NonnegativeConeT(2 * nf));
+                cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(3), nf));
             }
-            FrictionModel::InscribedPyramid => cones.push(SupportedConeT::NonnegativeConeT(8 + 16)),
+            FrictionModel::InscribedPyramid => {
+                cones.push(SupportedConeT::NonnegativeConeT(2 * nf + 4 * nf))
+            }
         }
-        let solver = clarabel_solver(settings, &P, &q, &A, &b, &cones)?;
+        let mut solver = clarabel_solver(settings, &P, &q, &A, &b, &cones)?;
+        // One solve of the nominal data at setup: clarabel's first solve of an instance
+        // allocates more than later ones, and a tick must not be the first user of a
+        // variant (the allocation tests count this).
+        solver.solve();
         Ok(Self {
             solver,
             a,
             p,
             b,
             tracking,
+            feet,
         })
     }
 
@@ -535,18 +552,18 @@ impl Qp {
             message: format!("internal: {count} entries of {what} emitted, pattern has {len}"),
         };
         let mut w = self.a.writer();
-        emit_A(settings, self.tracking, v, &mut w);
+        emit_A(settings, self.tracking, &self.feet, v, &mut w);
         let count = w.count();
         if count != self.a.len() {
             return Err(internal("A", count, self.a.len()));
         }
         let mut w = self.p.writer();
-        emit_P(settings, self.tracking, v, &mut w);
+        emit_P(settings, self.tracking, &self.feet, v, &mut w);
         let count = w.count();
         if count != self.p.len() {
             return Err(internal("P", count, self.p.len()));
         }
-        fill_b(settings, self.tracking, v, &mut self.b);
+        fill_b(settings, self.tracking, &self.feet, v, &mut self.b);
         let err = |e: clarabel::solver::DataUpdateError| WbcError::SolverSetup {
             message: e.to_string(),
         };
@@ -564,10 +581,16 @@ impl Qp {
 /// `GᵀWG + eps I` in least squares (zero blocks for a swing foot but its `eps`), `eps I`
 /// in exact tracking.
 #[allow(non_snake_case)]
-fn emit_P(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e: &mut Emitter<'_>) {
+fn emit_P(
+    settings: &StanceForceSettings,
+    tracking: Tracking,
+    feet: &[usize],
+    v: &TickValues,
+    e: &mut Emitter<'_>,
+) {
     let eps = settings.regularization;
     if tracking == Tracking::Exact {
-        for k in 0..12 {
+        for k in 0..3 * feet.len() {
             e.push(k, k, eps);
         }
         return;
@@ -585,15 +608,15 @@ fn emit_P(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e:
     // The columns of G for foot i in its cone frame `R_i = [t1 t2 n]`: `[R_i; [r_i]x R_i]`.
     let frames = frames(v);
     let torque_cols = std::array::from_fn::<_, 4, _>(|i| v.r[i].cross_matrix() * frames[i]);
-    for a in 0..4 {
-        for b in a..4 {
+    for (ka, &a) in feet.iter().enumerate() {
+        for (kb, &b) in feet.iter().enumerate().skip(ka) {
             let on = if v.stance[a] && v.stance[b] { 1.0 } else { 0.0 };
             // Block (a, b) of (GR)ᵀ W (GR).
             let h = frames[a].transpose() * wf * frames[b]
                 + torque_cols[a].transpose() * wt * torque_cols[b];
             for l in 0..3 {
                 for k in 0..3 {
-                    let (row, col) = (3 * a + k, 3 * b + l);
+                    let (row, col) = (3 * ka + k, 3 * kb + l);
                     if row > col {
                         continue;
                     }
@@ -615,10 +638,16 @@ fn frames(v: &TickValues) -> [nalgebra::Matrix3<f64>; 4] {
 
 /// Emits the entries of `A` (always the same pattern, in the same order).
 #[allow(non_snake_case)]
-fn emit_A(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e: &mut Emitter<'_>) {
-    let (bound0, face0) = (eq_rows(tracking), eq_rows(tracking) + 8);
-    for i in 0..4 {
-        let col = 3 * i;
+fn emit_A(
+    settings: &StanceForceSettings,
+    tracking: Tracking,
+    feet: &[usize],
+    v: &TickValues,
+    e: &mut Emitter<'_>,
+) {
+    let (bound0, face0) = (eq_rows(tracking), eq_rows(tracking) + 2 * feet.len());
+    for (k, &i) in feet.iter().enumerate() {
+        let col = 3 * k;
         if tracking == Tracking::Exact {
             let (r, on) = (v.r[i], if v.stance[i] { 1.0 } else { 0.0 });
             // Columns of G for f_i: force rows identity, torque rows [r]x.
@@ -637,17 +666,17 @@ fn emit_A(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e:
             // Unknowns g_i in the cone frame (f_i = f0_i + R_i g_i): the bounds act on
             // g_n, the cone is `||(g_t1, g_t2)|| <= mu g_n` (the pyramid
             // `|g_tk| <= (mu/√2) g_n`), shifted by f0 in `b`.
-            e.push(bound0 + 2 * i, col + 2, 1.0);
-            e.push(bound0 + 2 * i + 1, col + 2, -1.0);
+            e.push(bound0 + 2 * k, col + 2, 1.0);
+            e.push(bound0 + 2 * k + 1, col + 2, -1.0);
             match settings.friction_model {
                 FrictionModel::Cone => {
-                    let row = face0 + 3 * i;
+                    let row = face0 + 3 * k;
                     e.push(row, col + 2, -v.mu[i]);
                     e.push(row + 1, col, -1.0);
                     e.push(row + 2, col + 1, -1.0);
                 }
                 FrictionModel::InscribedPyramid => {
-                    let row = face0 + 4 * i;
+                    let row = face0 + 4 * k;
                     let k = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2;
                     e.push(row, col, 1.0);
                     e.push(row, col + 2, -k);
@@ -663,12 +692,12 @@ fn emit_A(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e:
         }
         // Bounds: n·f <= f_max, -n·f <= -f_min.
         for c in 0..3 {
-            e.push(bound0 + 2 * i, col + c, v.n[i][c]);
-            e.push(bound0 + 2 * i + 1, col + c, -v.n[i][c]);
+            e.push(bound0 + 2 * k, col + c, v.n[i][c]);
+            e.push(bound0 + 2 * k + 1, col + c, -v.n[i][c]);
         }
         match settings.friction_model {
             FrictionModel::Cone => {
-                let row = face0 + 3 * i;
+                let row = face0 + 3 * k;
                 for c in 0..3 {
                     e.push(row, col + c, -v.mu[i] * v.n[i][c]);
                     e.push(row + 1, col + c, -v.t1[i][c]);
@@ -676,7 +705,7 @@ fn emit_A(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e:
                 }
             }
             FrictionModel::InscribedPyramid => {
-                let row = face0 + 4 * i;
+                let row = face0 + 4 * k;
                 let k = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2;
                 for c in 0..3 {
                     let kn = k * v.n[i][c];
@@ -692,14 +721,20 @@ fn emit_A(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, e:
 
 /// Writes `b`: the rows of `A` applied to `f0` moved to the right-hand side
 /// (`A (f0 + d) + s = b0` becomes `A d + s = b0 - A f0`).
-fn fill_b(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, b: &mut [f64]) {
-    let (bound0, face0) = (eq_rows(tracking), eq_rows(tracking) + 8);
+fn fill_b(
+    settings: &StanceForceSettings,
+    tracking: Tracking,
+    feet: &[usize],
+    v: &TickValues,
+    b: &mut [f64],
+) {
+    let (bound0, face0) = (eq_rows(tracking), eq_rows(tracking) + 2 * feet.len());
     if tracking == Tracking::Exact {
         for (k, bk) in b.iter_mut().take(EQ_ROWS).enumerate() {
             *bk = v.w[k];
         }
     }
-    for i in 0..4 {
+    for (k, &i) in feet.iter().enumerate() {
         // A swing foot: `0 <= n·f <= 1 N`. Its columns of G are zero, so only
         // `½ eps ||f||²` acts on it and its optimum is exactly zero (reported as such).
         // The bound `n·f <= 0` would force zero too, but leaves the feasible set without
@@ -711,17 +746,17 @@ fn fill_b(settings: &StanceForceSettings, tracking: Tracking, v: &TickValues, b:
         };
         let (n, f0) = (v.n[i], v.f0[i]);
         let nf0 = n.dot(&f0);
-        b[bound0 + 2 * i] = hi - nf0;
-        b[bound0 + 2 * i + 1] = -lo + nf0;
+        b[bound0 + 2 * k] = hi - nf0;
+        b[bound0 + 2 * k + 1] = -lo + nf0;
         match settings.friction_model {
             FrictionModel::Cone => {
-                let row = face0 + 3 * i;
+                let row = face0 + 3 * k;
                 b[row] = v.mu[i] * nf0;
                 b[row + 1] = v.t1[i].dot(&f0);
                 b[row + 2] = v.t2[i].dot(&f0);
             }
             FrictionModel::InscribedPyramid => {
-                let row = face0 + 4 * i;
+                let row = face0 + 4 * k;
                 let kn = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * nf0;
                 let (a1, a2) = (v.t1[i].dot(&f0), v.t2[i].dot(&f0));
                 b[row] = -(a1 - kn);
@@ -811,8 +846,12 @@ pub(crate) fn cone_terms(
 #[derive(Debug)]
 pub struct StanceForceSolver {
     settings: StanceForceSettings,
-    least_squares: Qp,
-    exact: Qp,
+    /// Per tracking mode: index 0 the problem with unknowns for all four feet (used
+    /// with 4, 2 or 1 stance feet, a swing foot's unknowns pinned to zero), index
+    /// `1 + j` the one without foot j (used when exactly foot j is in swing: 9 unknowns,
+    /// 5 rows fewer: a 24×24 KKT system instead of 32×32).
+    least_squares: Vec<Qp>,
+    exact: Vec<Qp>,
 }
 
 impl StanceForceSolver {
@@ -822,8 +861,16 @@ impl StanceForceSolver {
     /// The errors of [`StanceForceSettings::validate`], or [`WbcError::SolverSetup`].
     pub fn new(settings: StanceForceSettings) -> Result<Self> {
         settings.validate()?;
-        let least_squares = Qp::new(&settings, Tracking::LeastSquares)?;
-        let exact = Qp::new(&settings, Tracking::Exact)?;
+        let variants = |tracking| -> Result<Vec<Qp>> {
+            let mut v = vec![Qp::new(&settings, tracking, &[0, 1, 2, 3])?];
+            for j in 0..4 {
+                let feet: ArrayVec<usize, 4> = (0..4).filter(|&i| i != j).collect();
+                v.push(Qp::new(&settings, tracking, &feet)?);
+            }
+            Ok(v)
+        };
+        let least_squares = variants(Tracking::LeastSquares)?;
+        let exact = variants(Tracking::Exact)?;
         Ok(Self {
             settings,
             least_squares,
@@ -891,9 +938,13 @@ impl StanceForceSolver {
                 self.settings.regularization,
             )?;
         }
+        let variant = match v.stance.iter().filter(|&&s| s).count() {
+            3 => 1 + v.stance.iter().position(|&s| !s).unwrap_or(0),
+            _ => 0,
+        };
         let qp = match problem.tracking {
-            Tracking::LeastSquares => &mut self.least_squares,
-            Tracking::Exact => &mut self.exact,
+            Tracking::LeastSquares => &mut self.least_squares[variant],
+            Tracking::Exact => &mut self.exact[variant],
         };
         let (status, iterations) = qp.solve(&self.settings, &v)?;
         match status {
@@ -908,11 +959,11 @@ impl StanceForceSolver {
         let mut f_W = [Vector3::zeros(); 4];
         let mut violation: f64 = 0.0;
         let mut wrench = Vector6::zeros();
-        for i in 0..4 {
+        for (k, &i) in qp.feet.iter().enumerate() {
             if !v.stance[i] {
                 continue;
             }
-            let xi = Vector3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+            let xi = Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
             let f = match problem.tracking {
                 Tracking::LeastSquares => v.f0[i] + v.t1[i] * xi.x + v.t2[i] * xi.y + v.n[i] * xi.z,
                 Tracking::Exact => xi,

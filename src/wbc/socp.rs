@@ -34,12 +34,15 @@
 //! instructions with the same numerics). [`Tracking::Exact`] keeps `f` in world and the
 //! rows `G f = w`.
 //!
-//! **Set up once.** One clarabel solver per tracking mode is built in
+//! **Set up once.** Per tracking mode, five clarabel solvers are built in
 //! [`StanceForceSolver::new`], with presolve and verbose off and a fixed sparsity
-//! pattern: every foot keeps its rows whether it is in stance or not (a swing foot's
-//! columns of `G` are zero and its bounds are `0 <= n·f <= 1 N`, so its optimum is
-//! exactly zero, and zero is what is reported). Each
-//! [`StanceForceSolver::solve`] only rewrites the values of `P`, `A` and `b`.
+//! pattern each: one with unknowns for all four feet and one for each 3-foot stance (9
+//! unknowns, a 24×24 KKT system in least squares; 653 k instructions per solve against
+//! 872 k for a 3-foot problem in the 4-foot pattern). The 4-foot one also serves 2- and
+//! 1-foot stances: a swing foot keeps its rows, its columns of `G` are zero and its bounds
+//! are `0 <= n·f <= 1 N`, so its optimum is exactly zero, and zero is what is reported.
+//! Each [`StanceForceSolver::solve`] picks the variant of its stance and only rewrites
+//! the values of `P`, `A` and `b`.
 
 use arrayvec::ArrayVec;
 use clarabel::algebra::CscMatrix;

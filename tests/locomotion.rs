@@ -606,17 +606,18 @@ fn a_leg_without_a_foothold_goes_back_and_the_walk_detours_away_from_it() {
     }) else {
         panic!("no detour: {events:?}")
     };
-    // One stance width to the side away from the stuck leg, the planner's lookahead ahead
-    // of the feet's centre (the scripted robot stands at the origin, goal along +x).
+    // One stance width to the side away from the stuck leg, half a stance length ahead of
+    // the feet's centre (the scripted robot stands at the origin, goal along +x).
     let feet = s.gait.nominal_feet_B;
     let width = 0.5 * ((feet[0][1] - feet[1][1]).abs() + (feet[2][1] - feet[3][1]).abs());
+    let length = 0.5 * ((feet[0][0] - feet[2][0]).abs() + (feet[1][0] - feet[3][0]).abs());
     let side = feet[leg.index()][1].signum();
     assert!(
         (waypoint.y + side * width).abs() < 0.02,
         "waypoint {waypoint:?} not {width} m away from {leg:?}'s side"
     );
     assert!(
-        (waypoint.x - s.planner.heading_lookahead_m).abs() < 0.05,
+        (waypoint.x - 0.5 * length).abs() < 0.05,
         "waypoint {waypoint:?}"
     );
     // The leg went back to the foothold it stood on, with its cone, and stands again.

@@ -356,3 +356,53 @@ fn plugin_rejects_bad_settings_and_numbers() {
     assert!(p.records().is_empty());
     assert!(p.known().is_empty());
 }
+
+/// With a held heading the crawl walks sideways to a goal beside it (a crab walk): the
+/// body's yaw stays, the COM stays inside every support triangle, the feet keep their
+/// places relative to the heading, and the stance centre reaches the goal. A NaN heading
+/// is refused and changes nothing.
+#[test]
+fn a_held_heading_walks_sideways_without_turning() {
+    let mut planner = CrawlPlanner::new(CrawlSettings::default()).unwrap();
+    assert!(planner.hold_heading(Some(f64::NAN)).is_err());
+    assert_eq!(planner.held_heading(), None);
+    planner.hold_heading(Some(0.0)).unwrap();
+    let margin = planner.settings().com_margin_m;
+    let mut state = standing_state(0.0);
+    let goal = Vector3::new(0.0, -0.4, 0.0);
+    let mut steps = 0;
+    while let Some(step) = planner
+        .next_step(&state.state, &state.feet_W, &goal)
+        .unwrap()
+    {
+        assert_eq!(step.yaw_rad, 0.0, "the body turned");
+        let mut tri = [Vector2::zeros(); 3];
+        for (slot, l) in tri
+            .iter_mut()
+            .zip(Leg::ALL.iter().filter(|&&l| l != step.leg))
+        {
+            *slot = state.feet_W[l.index()].xy();
+        }
+        assert!(inside_distance(&step.com_target_W.xy(), &tri) >= margin - 1e-12);
+        let old = state.feet_W[step.leg.index()];
+        assert!((step.foothold_W - old).xy().norm() <= planner.settings().stride_m + 1e-12);
+        state.state.p_WB =
+            Vector3::new(step.com_target_W.x, step.com_target_W.y, state.state.p_WB.z);
+        state.feet_W[step.leg.index()] = step.foothold_W;
+        steps += 1;
+        assert!(steps < 200, "never reached the goal");
+    }
+    let centre = state.feet_W.iter().fold(Vector3::zeros(), |a, f| a + f) / 4.0;
+    assert!((centre.xy() - goal.xy()).norm() <= planner.settings().goal_tolerance_m + 1e-12);
+    // Each foot at its nominal place around the centre, in the held (zero) heading.
+    for leg in Leg::ALL {
+        let nominal = planner.settings().nominal_feet_B[leg.index()];
+        let rel = state.feet_W[leg.index()].xy() - centre.xy();
+        assert!(
+            (rel - Vector2::new(nominal[0], nominal[1])).norm() < 0.1,
+            "{leg:?} at {rel:?}"
+        );
+    }
+    planner.hold_heading(None).unwrap();
+    assert_eq!(planner.held_heading(), None);
+}

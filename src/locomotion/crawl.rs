@@ -630,17 +630,36 @@ impl HapticCrawl {
             return false;
         };
         let feet_B = &self.settings.gait.nominal_feet_B;
-        let (_, width) = stance_size(feet_B);
+        let (length, width) = stance_size(feet_B);
         let side = feet_B[leg.index()][1].signum();
         let left = Vector2::new(-u.y, u.x);
         let centre = feet_centre(&self.feet());
-        let ahead = u * self.settings.planner.heading_lookahead_m - left * (side * width);
+        // A crab step: the body keeps its heading along the walk and the stance moves one
+        // stance width sideways, away from the stuck leg, and half a stance length ahead
+        // (a turn toward a waypoint ahead was measured to leave the stuck foot on the
+        // same tile: the heading lookahead limits the turn to ~23 deg).
+        let ahead = u * (0.5 * length) - left * (side * width);
         let waypoint_W = Vector3::new(centre.x + ahead.x, centre.y + ahead.y, centre.z);
+        if self
+            .plugin
+            .planner_mut()
+            .hold_heading(Some(u.y.atan2(u.x)))
+            .is_err()
+        {
+            return false;
+        }
         self.detour_W = Some(waypoint_W);
         self.push(Event::Detour { leg, waypoint_W });
         self.detours_in_row += 1;
         self.steps_without_progress = 0;
         true
+    }
+
+    /// Ends a detour: no waypoint, the planner's heading released.
+    fn end_detour(&mut self) {
+        self.detour_W = None;
+        // Releasing cannot fail (only a non-finite yaw is refused).
+        let _ = self.plugin.planner_mut().hold_heading(None);
     }
 
     fn next_stance(&self, leg: Leg) -> NextStance {
@@ -929,13 +948,14 @@ impl HapticCrawl {
         if let Some(w) = self.detour_W {
             let centre = feet_centre(&feet_W);
             if self.progress(&centre).0 >= self.progress(&w).0 {
-                self.detour_W = None;
+                self.end_detour();
             }
         }
         let mut planned =
             self.plugin
                 .next_step(state, &feet_W, &self.detour_W.unwrap_or(self.goal_W));
-        if matches!(planned, Ok(None)) && self.detour_W.take().is_some() {
+        if matches!(planned, Ok(None)) && self.detour_W.is_some() {
+            self.end_detour();
             planned = self.plugin.next_step(state, &feet_W, &self.goal_W);
         }
         let step = match planned {

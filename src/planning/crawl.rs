@@ -122,6 +122,9 @@ impl CrawlSettings {
 pub struct CrawlPlanner {
     settings: CrawlSettings,
     phase: usize,
+    /// A held body heading (yaw, rad): the feet then move straight toward the goal
+    /// without the body turning (a crab step, for detours).
+    held_yaw_rad: Option<f64>,
 }
 
 /// Crawl order: each hind leg is followed by the front leg on its side.
@@ -139,7 +142,31 @@ impl CrawlPlanner {
     /// A validation error of the settings.
     pub fn new(settings: CrawlSettings) -> Result<Self> {
         settings.validate()?;
-        Ok(Self { settings, phase: 0 })
+        Ok(Self {
+            settings,
+            phase: 0,
+            held_yaw_rad: None,
+        })
+    }
+
+    /// Holds the body's heading at `yaw_rad` (world, rad, about +z), or releases it
+    /// (`None`). With a held heading the stance moves straight toward the goal, sideways
+    /// or diagonally if the goal is off the heading (a crab walk): the body does not turn.
+    /// Without one (the default) the body heads for the goal.
+    ///
+    /// # Errors
+    /// [`PlanningError::NonFinite`] for a NaN or infinite yaw; nothing changes.
+    pub fn hold_heading(&mut self, yaw_rad: Option<f64>) -> Result<()> {
+        if let Some(y) = yaw_rad {
+            finite("yaw_rad", y)?;
+        }
+        self.held_yaw_rad = yaw_rad;
+        Ok(())
+    }
+
+    /// The held heading, if any (rad).
+    pub fn held_heading(&self) -> Option<f64> {
+        self.held_yaw_rad
     }
 
     /// The settings.
@@ -231,9 +258,11 @@ impl FootstepPlanner for CrawlPlanner {
         }
         // Head for the goal, but through a point at least `heading_lookahead_m` ahead, so
         // a sideways offset near the goal does not turn the body.
-        let yaw = to_goal
-            .y
-            .atan2(to_goal.x.abs().max(self.settings.heading_lookahead_m) * to_goal.x.signum());
+        let yaw = self.held_yaw_rad.unwrap_or_else(|| {
+            to_goal
+                .y
+                .atan2(to_goal.x.abs().max(self.settings.heading_lookahead_m) * to_goal.x.signum())
+        });
         let leg = CRAWL_ORDER[self.phase];
         // The stance triangle of the other three feet.
         let mut others = [Vector2::zeros(); 3];
@@ -254,9 +283,16 @@ impl FootstepPlanner for CrawlPlanner {
         // by 5/8 of a stride: in steady state every foot then moves exactly one stride per
         // cycle (the centre moves a quarter of each step), always forward. Near the goal
         // the advance shrinks so the stance centre stops at the goal.
+        // With a held heading the advance points at the goal itself.
         let advance = (0.625 * self.settings.stride_m).min(distance);
         let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw);
-        let centre_next = centre_feet + rot * Vector3::new(advance, 0.0, 0.0);
+        let centre_next = match self.held_yaw_rad {
+            Some(_) => {
+                let d = to_goal * (advance / distance);
+                centre_feet + Vector3::new(d.x, d.y, 0.0)
+            }
+            None => centre_feet + rot * Vector3::new(advance, 0.0, 0.0),
+        };
         let nominal = self.settings.nominal_feet_B[leg.index()];
         let offset = rot * Vector3::new(nominal[0], nominal[1], 0.0);
         let mut foothold = Vector3::new(

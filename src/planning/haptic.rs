@@ -502,6 +502,11 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
         })
     }
 
+    /// The wrapped planner, to change its state (a held heading, say) between steps.
+    pub fn planner_mut(&mut self) -> &mut P {
+        &mut self.planner
+    }
+
     /// The wrapped planner.
     pub fn planner(&self) -> &P {
         &self.planner

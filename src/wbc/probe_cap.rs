@@ -352,7 +352,7 @@ impl ProbeCapSolver {
                 cones.push(SupportedConeT::NonnegativeConeT(bounds + 16 * l.blocks));
             }
         }
-        let solver = clarabel_solver(&settings, &P, &q, &A, &b, &cones)?;
+        let solver = clarabel_solver(&settings, &settings.numerics, &P, &q, &A, &b, &cones)?;
         Ok(Self {
             settings,
             solver,

@@ -130,8 +130,15 @@ pub struct StanceForceSettings {
     /// Default 1e-6.
     pub exact_residual_rel: f64,
     /// clarabel's numerical safeguards (equilibration, regularisation, iterative
-    /// refinement). Default [`SolverNumerics::tuned`].
+    /// refinement) of the least-squares problems and of the probe-cap SOCP
+    /// ([`super::ProbeCapSolver`]). Default [`SolverNumerics::tuned`].
     pub numerics: SolverNumerics,
+    /// The same for the [`Tracking::Exact`] problems. Default
+    /// [`SolverNumerics::exact_tracking`]: their equality rows `G f = w` put a zero block
+    /// in the KKT matrix, which is then not quasi-definite, and without static
+    /// regularisation clarabel stalled (`InsufficientProgress`) on a feasible 3-foot
+    /// request of the zero-slip proptests.
+    pub exact_numerics: SolverNumerics,
     /// Every stance cone's half-angle is narrowed by this, rad, after the cone mode:
     /// the coefficient used is `tan(max(atan(mu) - margin, atan(mu)/2))`. Room for the
     /// error between the commanded and the produced contact force. Default 0 here (a bare
@@ -201,6 +208,18 @@ impl SolverNumerics {
         }
     }
 
+    /// The default of [`StanceForceSettings::exact_numerics`]: static regularisation and
+    /// iterative refinement on (the zero block of the equality rows needs them),
+    /// equilibration off.
+    pub fn exact_tracking() -> Self {
+        Self {
+            equilibrate: false,
+            iterative_refinement: true,
+            static_regularization: true,
+            dynamic_regularization: true,
+        }
+    }
+
     /// clarabel's own defaults (every safeguard on): the baseline of the benches.
     pub fn clarabel_defaults() -> Self {
         Self {
@@ -227,6 +246,7 @@ impl Default for StanceForceSettings {
             max_violation_rel: 1e-6,
             exact_residual_rel: 1e-6,
             numerics: SolverNumerics::default(),
+            exact_numerics: SolverNumerics::exact_tracking(),
             friction_margin_rad: 0.0,
         }
     }
@@ -531,7 +551,11 @@ impl Qp {
                 cones.push(SupportedConeT::NonnegativeConeT(2 * nf + 4 * nf))
             }
         }
-        let mut solver = clarabel_solver(settings, &P, &q, &A, &b, &cones)?;
+        let numerics = match tracking {
+            Tracking::LeastSquares => &settings.numerics,
+            Tracking::Exact => &settings.exact_numerics,
+        };
+        let mut solver = clarabel_solver(settings, numerics, &P, &q, &A, &b, &cones)?;
         // One solve of the nominal data at setup: clarabel's first solve of an instance
         // allocates more than later ones, and a tick must not be the first user of a
         // variant (the allocation tests count this).
@@ -784,6 +808,7 @@ pub(crate) type ConeTerms = (Vector3<f64>, Vector3<f64>, Vector3<f64>, f64);
 /// [`WbcError::SolverSetup`] with clarabel's message.
 pub(crate) fn clarabel_solver(
     settings: &StanceForceSettings,
+    numerics: &SolverNumerics,
     P: &CscMatrix<f64>,
     q: &[f64],
     A: &CscMatrix<f64>,
@@ -801,10 +826,10 @@ pub(crate) fn clarabel_solver(
         .tol_gap_rel(settings.tol_gap)
         .tol_feas(settings.tol_feas)
         .max_iter(settings.max_iterations)
-        .equilibrate_enable(settings.numerics.equilibrate)
-        .iterative_refinement_enable(settings.numerics.iterative_refinement)
-        .static_regularization_enable(settings.numerics.static_regularization)
-        .dynamic_regularization_enable(settings.numerics.dynamic_regularization)
+        .equilibrate_enable(numerics.equilibrate)
+        .iterative_refinement_enable(numerics.iterative_refinement)
+        .static_regularization_enable(numerics.static_regularization)
+        .dynamic_regularization_enable(numerics.dynamic_regularization)
         .build()
         .map_err(|e| setup(&e))?;
     let solver = DefaultSolver::new(P, q, A, b, cones, cs).map_err(|e| setup(&e))?;

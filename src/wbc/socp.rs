@@ -151,16 +151,19 @@ pub struct StanceForceSettings {
 
 /// clarabel's numerical safeguards for the controller's SOCPs.
 ///
-/// Default ([`SolverNumerics::tuned`]): static regularisation, equilibration and iterative
-/// refinement off, dynamic regularisation on. Why, for these tiny, well-scaled problems:
+/// Default of the least-squares and probe-cap problems ([`SolverNumerics::tuned`]): static
+/// regularisation, equilibration and iterative refinement off, dynamic regularisation on.
+/// The exact-wrench problems keep static regularisation and refinement
+/// ([`SolverNumerics::exact_tracking`]). Why, for these tiny, well-scaled problems:
 /// - **Static regularisation** adds `1e-8` to the KKT diagonal, against a cost curvature of
 ///   `eps = 1e-6` (the regularisation) in the directions of the squeeze forces: 1 % of
 ///   it, which iterative refinement then has to undo (~3 extra KKT solves per solve,
 ///   measured), and with the dense `P` of the least-squares problem clarabel stops with
 ///   `InsufficientProgress` on 14 of the 64 bench problems. Without it the factorisation is
 ///   exact: `P` is positive definite (`eps > 0`) and the cone blocks negative definite, so
-///   the quasi-definite LDLᵀ exists; dynamic regularisation stays on for the zero pivots of
-///   the equality rows of [`Tracking::Exact`].
+///   the quasi-definite LDLᵀ exists. That argument fails for [`Tracking::Exact`], whose
+///   equality rows `G f = w` put a zero block on the diagonal: there static regularisation
+///   (and refinement to undo it) stays on.
 /// - **Iterative refinement** then has nothing left to correct.
 /// - **Equilibration**: the data are already scaled in N and m; it cost 1.6 more
 ///   iterations per solve (11.5 without, 13.1 with).
@@ -172,7 +175,8 @@ pub struct StanceForceSettings {
 /// the cost of every solution is within 2e-9 of the former formulation's (and up to 1e-6
 /// below it). `cargo bench --bench wbc` compares `stance_socp/cone_4_feet` with
 /// `cone_4_feet_clarabel_defaults` ([`SolverNumerics::clarabel_defaults`]) in one run;
-/// `HF_BENCH_NUMERICS=e,i,s,d` adds a run of another combination.
+/// `HF_BENCH_NUMERICS=e,i,s,d` adds a run of another combination (of `numerics`; the
+/// bench's problems are least squares).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SolverNumerics {

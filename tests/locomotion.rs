@@ -14,6 +14,7 @@ use haptic_foothold::locomotion::{
     Event, FootholdDecision, GaitOverrides, HapticCrawl, LocomotionError, LocomotionSettings,
     PhaseKind, ResolvedSettings, RobotFacts, RobotFile, TickOutput,
 };
+use haptic_foothold::planning::RejectReason;
 use haptic_foothold::wbc::{
     Leg, RobotModel, RobotState, StanceContact, StanceForceSettings, StanceForceSolver,
     StanceProblem, Tracking,
@@ -545,6 +546,16 @@ fn a_landing_without_ground_tries_the_next_shift() {
 /// until the walk stops or `ticks` pass; after a detour begins, a landing of the detouring
 /// leg finds ground (it goes back to where it stood). Returns the events in order.
 fn run_without_ground(max_detours: u32, ticks: usize) -> (ResolvedSettings, Vec<Event>) {
+    run_without_ground_lifted(max_detours, ticks, 0.0)
+}
+
+/// As [`run_without_ground`], with the whole robot measured `lift_m` higher while the
+/// detouring leg lands (so that leg's foot stops that far above where it stood).
+fn run_without_ground_lifted(
+    max_detours: u32,
+    ticks: usize,
+    lift_m: f64,
+) -> (ResolvedSettings, Vec<Event>) {
     let (file, model) = robot("quadruped.toml");
     let mut settings = LocomotionSettings {
         fixed_cone_mu: Some(0.7),
@@ -567,6 +578,7 @@ fn run_without_ground(max_detours: u32, ticks: usize) -> (ResolvedSettings, Vec<
             && crawl.last_output().phase == PhaseKind::Landing
         {
             pressing(&model, &mut state, leg, Vector3::new(0.0, 0.0, 60.0));
+            state.p_WB.z += lift_m;
         }
         let out = crawl.step(&state).unwrap();
         let mut stopped = false;
@@ -655,4 +667,40 @@ fn without_detours_a_leg_without_a_foothold_gives_up_and_stops() {
         )),
         "{events:?}"
     );
+}
+
+/// A landing whose foot stops off the foothold's plane (here 3 cm above where it stood,
+/// twice the derived tolerance of half the foot radius) is not stood on: it is rejected
+/// as `LandedOffPlane` with its offset, and a failed return ends the walk (`NoGround`).
+/// Within the tolerance (5 mm) the same return is stood on.
+#[test]
+fn a_landing_off_the_foothold_plane_is_rejected() {
+    let (s, events) = run_without_ground_lifted(2, 40_000, 0.03);
+    assert!(
+        (s.gait.max_landing_offset_m - 0.015).abs() < 1e-9,
+        "{}",
+        s.gait.max_landing_offset_m
+    );
+    let offset = events
+        .iter()
+        .find_map(|e| match e {
+            Event::FootholdDecided(r) => match r.reason {
+                Some(RejectReason::LandedOffPlane { offset_m }) => Some(offset_m),
+                _ => None,
+            },
+            _ => None,
+        })
+        .expect("no landing rejected off its plane");
+    assert!((offset - 0.03).abs() < 2e-3, "offset {offset}");
+    assert!(
+        events.iter().any(|e| matches!(
+            e,
+            Event::Stopped(haptic_foothold::locomotion::StopReason::NoGround { .. })
+        )),
+        "{events:?}"
+    );
+    let (_, events) = run_without_ground_lifted(2, 40_000, 0.005);
+    assert!(events.iter().any(
+        |e| matches!(e, Event::FootholdDecided(r) if r.decision == FootholdDecision::Returned)
+    ));
 }

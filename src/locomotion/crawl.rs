@@ -274,11 +274,26 @@ enum Landing {
     Returned(FrictionCone),
 }
 
+impl Landing {
+    /// The cone the foot lands with.
+    fn cone(&self) -> &FrictionCone {
+        match self {
+            Landing::Fixed(c)
+            | Landing::Reused(c)
+            | Landing::Accepted(c, _)
+            | Landing::Fallback(c)
+            | Landing::Returned(c) => c,
+        }
+    }
+}
+
 #[allow(clippy::large_enum_variant)] // by value, as above
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum AfterSwing {
     Probe(Vector3<f64>),
-    Land(Landing),
+    /// Land for this purpose; the foot centre is expected to stop at this point of the
+    /// foothold's plane (world, m; `None`: no check, a fixed cone).
+    Land(Landing, Option<Vector3<f64>>),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -300,6 +315,9 @@ enum Phase {
     },
     Recall {
         hover: Vector3<f64>,
+        /// The recalled foothold's centre (its touches' mean): its plane is the one the
+        /// landing is checked against.
+        centre: Vector3<f64>,
     },
     Probe,
     Judge {
@@ -309,6 +327,7 @@ enum Phase {
         t0: f64,
         start: Vector3<f64>,
         purpose: Landing,
+        expected: Option<Vector3<f64>>,
     },
     Stopped,
 }
@@ -757,18 +776,19 @@ impl HapticCrawl {
                         self.last_slides = 0;
                         self.phase = Phase::Probe;
                     }
-                    AfterSwing::Land(purpose) => {
+                    AfterSwing::Land(purpose, expected) => {
                         self.detector.reset();
                         self.phase = Phase::Land {
                             t0: t,
                             start: *self.data.foot_position(leg),
                             purpose,
+                            expected,
                         };
                     }
                 }
                 Ok(true)
             }
-            Phase::Recall { hover } => {
+            Phase::Recall { hover, centre } => {
                 let leg = self.current_step()?.leg;
                 let Some(decision) = self.poll_plugin()? else {
                     return Ok(false);
@@ -781,7 +801,7 @@ impl HapticCrawl {
                             hover,
                             clearance,
                             t,
-                            AfterSwing::Land(Landing::Reused(cone)),
+                            AfterSwing::Land(Landing::Reused(cone), Some(centre)),
                         )?;
                     }
                     Decision::Rejected(reason) => {
@@ -843,7 +863,7 @@ impl HapticCrawl {
                             above,
                             0.0,
                             t,
-                            AfterSwing::Land(Landing::Accepted(cone, estimate)),
+                            AfterSwing::Land(Landing::Accepted(cone, estimate), Some(centre)),
                         )?;
                     }
                     Decision::Rejected(reason) => {
@@ -863,13 +883,41 @@ impl HapticCrawl {
                 }
                 Ok(true)
             }
-            Phase::Land { t0, start, purpose } => {
+            Phase::Land {
+                t0,
+                start,
+                purpose,
+                expected,
+            } => {
                 let leg = self.current_step()?.leg;
                 let g = &self.settings.gait;
                 let depth = g.landing_speed_mps * (t - t0);
                 let (p, v, f) = proprioceptive_foot_state(&self.data, leg, state);
                 if self.detector.update(&p, &v, &f, &Vector3::z())?.is_some() {
-                    self.stand_on(leg, purpose, t);
+                    // The foot must have stopped on the foothold's plane: its centre where
+                    // the explored patch puts it, within the gait's tolerance.
+                    let offset = expected.map(|e| purpose.cone().normal().dot(&(p - e)));
+                    let max = self.settings.gait.max_landing_offset_m;
+                    match offset {
+                        Some(d) if d.abs() > max => {
+                            let reason = RejectReason::LandedOffPlane { offset_m: d };
+                            self.record(FootholdRecord {
+                                leg,
+                                decision: FootholdDecision::Rejected,
+                                reason: Some(reason),
+                                position_W: p,
+                                cone: Some(*purpose.cone()),
+                                estimate: None,
+                                time_s: t,
+                            });
+                            if matches!(purpose, Landing::Fallback(_) | Landing::Returned(_)) {
+                                self.stop_with(StopReason::NoGround { leg });
+                                return Ok(false);
+                            }
+                            self.next_alternative(reason, t)?;
+                        }
+                        _ => self.stand_on(leg, purpose, t),
+                    }
                     return Ok(true);
                 }
                 if depth > g.max_landing_depth_m {
@@ -1038,12 +1086,18 @@ impl HapticCrawl {
                 hover,
                 clearance,
                 t,
-                AfterSwing::Land(Landing::Fixed(cone)),
+                AfterSwing::Land(Landing::Fixed(cone), None),
             );
         }
         let stance = self.next_stance(leg);
         if self.plugin.begin_recall(step, &stance)? {
-            self.phase = Phase::Recall { hover };
+            // The foot lands at the planned foothold, within the reuse radius of where the
+            // recalled one was explored; its landing is checked against that one's plane.
+            let centre = self
+                .plugin
+                .nearest_known(&step.foothold_W)
+                .map_or(step.foothold_W, |k| k.centre_W);
+            self.phase = Phase::Recall { hover, centre };
             return Ok(());
         }
         let p_star = hover - Vector3::z() * self.settings.explorer.pattern.hover_height_m;
@@ -1087,7 +1141,7 @@ impl HapticCrawl {
                     above,
                     clearance,
                     t,
-                    AfterSwing::Land(Landing::Fallback(cone)),
+                    AfterSwing::Land(Landing::Fallback(cone), Some(centre)),
                 )
             }
             None => {
@@ -1103,7 +1157,7 @@ impl HapticCrawl {
                         above,
                         clearance,
                         t,
-                        AfterSwing::Land(Landing::Returned(cone)),
+                        AfterSwing::Land(Landing::Returned(cone), Some(p)),
                     );
                 }
                 let p = *self.data.foot_position(step.leg);

@@ -67,6 +67,16 @@ pub struct GaitSettings {
     pub com_margin_m: Option<f64>,
     /// Swing stiffness, N/m. Derived: 1500 N/m scaled by the mass ratio.
     pub swing_stiffness_npm: Option<f64>,
+    /// Largest distance, along the foothold's normal, between where a landing foot's
+    /// centre stops and where the explored patch puts it (the centre of its touches), m;
+    /// a landing beyond it is rejected ([`crate::planning::RejectReason::LandedOffPlane`])
+    /// and the next shift tried. Derived: half the foot radius (15 mm on the crate's
+    /// robot), or 0.01 m scaled for a point foot. Why: a foot resting against the side
+    /// or the top corner of a step stands with its centre up to a radius off the tile's
+    /// plane, while a landing on the explored patch stops within the scatter of the
+    /// touches (about 1 mm of plane-fit residual at the default noise); half a radius is
+    /// far from both.
+    pub max_landing_offset_m: Option<f64>,
     /// Swing damping, N·s/m. Derived: 60 N·s/m scaled by the mass ratio.
     pub swing_damping_nspm: Option<f64>,
     /// Time to move the centre of mass before a lift, s. Default 0.6.
@@ -83,14 +93,14 @@ pub struct GaitSettings {
     /// Detours in a row (without a quarter stride of progress between them) before the
     /// walk stops. A detour starts where the walk would otherwise stop (a leg without an
     /// acceptable foothold, or no progress): the stuck foot goes back to the foothold it
-    /// stood on and the walk heads for a point one stance width to the side, away from
-    /// that foot, so the stuck foot moves onto the track its opposite foot walked.
-    /// 0 turns detours off. Default 0 (off): measured on the crate's robot, the wedge
-    /// fields of seeds 4 and 5 where the walk stops without them, detours (2 in a row)
-    /// turned the body only about 23°, the stuck foot met the same tile again (6 and 7
-    /// detours, no crossing) and stance feet slid 25–27 mm on steep, slippery tiles
-    /// while the robot turned on them. A lateral (crab) step and a controller margin for
-    /// force tracking are what a useful detour needs.
+    /// stood on and the stance moves, as a crab step with the body's heading held, to a
+    /// point one stance width to the side, away from that foot, and half a stance length
+    /// ahead, so the stuck foot moves onto the track its opposite foot walked.
+    /// 0 turns detours off. Default 0 (off). An earlier detour that turned the body
+    /// toward a waypoint instead was measured on the crate's robot (seeds 4 and 5, where
+    /// the walk stops without detours): the body turned only about 23°, the stuck foot
+    /// met the same tile again and stance feet slid 25–27 mm while the robot turned on
+    /// steep, slippery tiles.
     pub max_detours: u32,
 }
 
@@ -107,6 +117,7 @@ impl Default for GaitSettings {
             touch_radius_m: None,
             com_margin_m: None,
             swing_stiffness_npm: None,
+            max_landing_offset_m: None,
             swing_damping_nspm: None,
             com_shift_s: 0.6,
             swing_speed_mps: 0.6,
@@ -205,6 +216,8 @@ pub struct ResolvedGait {
     pub max_steps_without_progress: u32,
     /// Detours in a row before the walk stops.
     pub max_detours: u32,
+    /// Largest landing offset from the foothold's plane, m.
+    pub max_landing_offset_m: f64,
     /// Base origin above the mean ground under the feet when standing, m.
     pub standing_base_height_m: f64,
     /// Standing joint angles, rad (legs LF, RF, LH, RH, base to foot).
@@ -269,6 +282,12 @@ impl LocomotionSettings {
             ("gait.com_margin_m", g.com_margin_m, 0.0, 0.5),
             ("gait.swing_stiffness_npm", g.swing_stiffness_npm, 1.0, 1e6),
             ("gait.swing_damping_nspm", g.swing_damping_nspm, 0.0, 1e5),
+            (
+                "gait.max_landing_offset_m",
+                g.max_landing_offset_m,
+                1e-4,
+                0.5,
+            ),
         ];
         for (what, v, lo, hi) in lengths {
             if let Some(v) = v {
@@ -471,6 +490,13 @@ impl LocomotionSettings {
             settle_s: g.settle_s,
             max_steps_without_progress: g.max_steps_without_progress,
             max_detours: g.max_detours,
+            max_landing_offset_m: g
+                .max_landing_offset_m
+                .unwrap_or(if facts.foot_radius_m > 0.0 {
+                    0.5 * facts.foot_radius_m
+                } else {
+                    0.01 * length_ratio
+                }),
             standing_base_height_m: standing_base_height,
             standing_q,
         };

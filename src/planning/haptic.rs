@@ -136,6 +136,15 @@ pub enum RejectReason {
     Collinear,
     /// The approach found no ground.
     NoContact,
+    /// The foot landed off the foothold's plane: its centre stopped this far from where
+    /// the plane puts it (along the normal, m; positive above), beyond the gait's
+    /// `max_landing_offset_m`. The foot met something else than the explored patch,
+    /// such as the side of a step between tiles.
+    LandedOffPlane {
+        /// Signed distance of the landed foot centre from the expected one along the
+        /// foothold's normal, m.
+        offset_m: f64,
+    },
     /// The slope is too steep for the friction under the forces the next stances need:
     /// with the centre of mass over a support triangle this foothold makes with two of
     /// the other feet, no stance forces inside the (narrowed) cones hold the weight plus
@@ -502,6 +511,20 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
         })
     }
 
+    /// The known foothold nearest to `foothold_W` (horizontally) within the reuse radius,
+    /// if any: the one [`HapticPlugin::begin_recall`] recalls.
+    pub fn nearest_known(&self, foothold_W: &Vector3<f64>) -> Option<&KnownFoothold> {
+        let r2 = self.settings.reuse_radius_m * self.settings.reuse_radius_m;
+        self.known
+            .iter()
+            .filter(|k| (k.centre_W.xy() - foothold_W.xy()).norm_squared() <= r2)
+            .min_by(|a, b| {
+                let da = (a.centre_W.xy() - foothold_W.xy()).norm_squared();
+                let db = (b.centre_W.xy() - foothold_W.xy()).norm_squared();
+                da.total_cmp(&db)
+            })
+    }
+
     /// The wrapped planner, to change its state (a held heading, say) between steps.
     pub fn planner_mut(&mut self) -> &mut P {
         &mut self.planner
@@ -659,18 +682,7 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
     /// Those of [`HapticPlugin::recall`], before any solve. On an error nothing changes:
     /// a judgement pending before stays pending.
     pub fn begin_recall(&mut self, step: &PlannedStep, stance: &NextStance) -> Result<bool> {
-        let r2 = self.settings.reuse_radius_m * self.settings.reuse_radius_m;
-        let Some(hit) = self
-            .known
-            .iter()
-            .filter(|k| (k.centre_W.xy() - step.foothold_W.xy()).norm_squared() <= r2)
-            .min_by(|a, b| {
-                let da = (a.centre_W.xy() - step.foothold_W.xy()).norm_squared();
-                let db = (b.centre_W.xy() - step.foothold_W.xy()).norm_squared();
-                da.total_cmp(&db)
-            })
-            .copied()
-        else {
+        let Some(hit) = self.nearest_known(&step.foothold_W).copied() else {
             self.pending = None;
             return Ok(false);
         };

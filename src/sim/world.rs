@@ -124,7 +124,8 @@ impl PhysicsSettings {
 pub struct MonitorSettings {
     /// A foot is in contact while its ground-truth normal force exceeds this, N. Default 1.
     pub contact_force_threshold_n: f64,
-    /// A fall: the base origin closer than this above the terrain under it, m. Default 0.25.
+    /// A fall: the base origin closer than this above the terrain under it, m. Default 0.25
+    /// (the crate's robot; [`super::walk_world`] sets half the robot's standing height).
     pub fall_min_trunk_height_m: f64,
     /// A fall: the base z axis tilted more than this from world z, rad. Default 1.0.
     pub fall_max_tilt_rad: f64,

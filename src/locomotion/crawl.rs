@@ -896,10 +896,18 @@ impl HapticCrawl {
                 if self.detector.update(&p, &v, &f, &Vector3::z())?.is_some() {
                     // The foot must have stopped on the foothold's plane: its centre where
                     // the explored patch puts it, within the gait's tolerance.
-                    let offset = expected.map(|e| purpose.cone().normal().dot(&(p - e)));
-                    let max = self.settings.gait.max_landing_offset_m;
+                    let n = purpose.cone().normal().into_inner();
+                    let offset = expected.map(|e| (n.dot(&(p - e)), e));
+                    let max = g.max_landing_offset_m;
+                    let target = start - Vector3::z() * depth;
                     match offset {
-                        Some(d) if d.abs() > max => {
+                        // Above the plane while the descent's target has not yet passed
+                        // below it: a contact detected early (the leg's own dynamics can
+                        // fool the detector) or a graze; the descent goes on below.
+                        Some((d, e)) if d > max && n.dot(&(target - e)) > -max => {
+                            self.detector.reset();
+                        }
+                        Some((d, _)) if d.abs() > max => {
                             let reason = RejectReason::LandedOffPlane { offset_m: d };
                             self.record(FootholdRecord {
                                 leg,
@@ -915,11 +923,15 @@ impl HapticCrawl {
                                 return Ok(false);
                             }
                             self.next_alternative(reason, t)?;
+                            return Ok(true);
                         }
-                        _ => self.stand_on(leg, purpose, t),
+                        _ => {
+                            self.stand_on(leg, purpose, t);
+                            return Ok(true);
+                        }
                     }
-                    return Ok(true);
                 }
+                let g = &self.settings.gait;
                 if depth > g.max_landing_depth_m {
                     // No ground where it was expected: the foothold is rejected and the
                     // next shift tried (a failed fallback ends the walk: it was the last).

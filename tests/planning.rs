@@ -25,10 +25,33 @@ fn inside_distance(p: &Vector2<f64>, tri: &[Vector2<f64>; 3]) -> f64 {
     d
 }
 
+/// Checks one planned step of a crawl (the COM target inside the support triangle of the
+/// other three feet by the margin, the step no longer than a stride) and executes it on
+/// `state`: the COM shift moves the base, then the foot lands.
+fn check_and_execute(
+    planner: &CrawlPlanner,
+    state: &mut fixtures::Standing,
+    step: &haptic_foothold::planning::PlannedStep,
+) {
+    let margin = planner.settings().com_margin_m;
+    let mut tri = [Vector2::zeros(); 3];
+    for (slot, l) in tri
+        .iter_mut()
+        .zip(Leg::ALL.iter().filter(|&&l| l != step.leg))
+    {
+        *slot = state.feet_W[l.index()].xy();
+    }
+    let d = inside_distance(&step.com_target_W.xy(), &tri);
+    assert!(d >= margin - 1e-12, "COM {d} m inside, margin {margin}");
+    let old = state.feet_W[step.leg.index()];
+    assert!((step.foothold_W - old).xy().norm() <= planner.settings().stride_m + 1e-12);
+    state.state.p_WB = Vector3::new(step.com_target_W.x, step.com_target_W.y, state.state.p_WB.z);
+    state.feet_W[step.leg.index()] = step.foothold_W;
+}
+
 #[test]
 fn crawl_keeps_the_com_inside_the_support_triangle_and_advances() {
     let mut planner = CrawlPlanner::new(CrawlSettings::default()).unwrap();
-    let margin = planner.settings().com_margin_m;
     let mut state = standing_state(0.0);
     let goal = Vector3::new(1.0, 0.0, 0.0);
     let mut steps = 0;
@@ -37,15 +60,6 @@ fn crawl_keeps_the_com_inside_the_support_triangle_and_advances() {
         .unwrap()
     {
         assert_eq!(step.leg, CRAWL_ORDER[steps % 4]);
-        let mut tri = [Vector2::zeros(); 3];
-        for (slot, l) in tri
-            .iter_mut()
-            .zip(Leg::ALL.iter().filter(|&&l| l != step.leg))
-        {
-            *slot = state.feet_W[l.index()].xy();
-        }
-        let d = inside_distance(&step.com_target_W.xy(), &tri);
-        assert!(d >= margin - 1e-12, "COM {d} m inside, margin {margin}");
         // The foot moves forward, but for squaring up the stance at the goal (a few cm).
         let old = state.feet_W[step.leg.index()];
         assert!(
@@ -54,11 +68,7 @@ fn crawl_keeps_the_com_inside_the_support_triangle_and_advances() {
             step.foothold_W.x,
             old.x
         );
-        assert!((step.foothold_W - old).xy().norm() <= planner.settings().stride_m + 1e-12);
-        // Execute: the COM shift moves the base, then the foot lands.
-        state.state.p_WB =
-            Vector3::new(step.com_target_W.x, step.com_target_W.y, state.state.p_WB.z);
-        state.feet_W[step.leg.index()] = step.foothold_W;
+        check_and_execute(&planner, &mut state, &step);
         steps += 1;
         assert!(steps < 200, "never reached the goal");
     }
@@ -367,7 +377,6 @@ fn a_held_heading_walks_sideways_without_turning() {
     assert!(planner.hold_heading(Some(f64::NAN)).is_err());
     assert_eq!(planner.held_heading(), None);
     planner.hold_heading(Some(0.0)).unwrap();
-    let margin = planner.settings().com_margin_m;
     let mut state = standing_state(0.0);
     let goal = Vector3::new(0.0, -0.4, 0.0);
     let mut steps = 0;
@@ -376,19 +385,7 @@ fn a_held_heading_walks_sideways_without_turning() {
         .unwrap()
     {
         assert_eq!(step.yaw_rad, 0.0, "the body turned");
-        let mut tri = [Vector2::zeros(); 3];
-        for (slot, l) in tri
-            .iter_mut()
-            .zip(Leg::ALL.iter().filter(|&&l| l != step.leg))
-        {
-            *slot = state.feet_W[l.index()].xy();
-        }
-        assert!(inside_distance(&step.com_target_W.xy(), &tri) >= margin - 1e-12);
-        let old = state.feet_W[step.leg.index()];
-        assert!((step.foothold_W - old).xy().norm() <= planner.settings().stride_m + 1e-12);
-        state.state.p_WB =
-            Vector3::new(step.com_target_W.x, step.com_target_W.y, state.state.p_WB.z);
-        state.feet_W[step.leg.index()] = step.foothold_W;
+        check_and_execute(&planner, &mut state, &step);
         steps += 1;
         assert!(steps < 200, "never reached the goal");
     }

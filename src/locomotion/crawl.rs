@@ -931,7 +931,6 @@ impl HapticCrawl {
                         }
                     }
                 }
-                let g = &self.settings.gait;
                 if depth > g.max_landing_depth_m {
                     // No ground where it was expected: the foothold is rejected and the
                     // next shift tried (a failed fallback ends the walk: it was the last).

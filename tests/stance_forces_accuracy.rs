@@ -400,3 +400,121 @@ fn friction_margin_narrows_every_cone() {
         "the margin changed only {missed_more} answers"
     );
 }
+
+/// A 3-foot exact request is solved in its internal forces (`f = G⁺ w + N z`). Where no
+/// cone or bound is active the answer is the least-norm solution `G⁺ w` itself (the
+/// minimiser of `½ eps ||f||²` subject to `G f = w`), computed here with a
+/// pseudo-inverse: it must match to 1e-3 N and track the wrench to 1e-6 relative.
+#[test]
+fn three_foot_exact_requests_are_the_least_norm_forces() {
+    let settings = nominal_settings();
+    let mut solver = StanceForceSolver::new(settings.clone()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut checked, mut worst) = (0, 0.0f64);
+    for _ in 0..300 {
+        let swing = rng.random_range(0..4);
+        let inst = instance(&random_feet(&mut rng, 0.3), Some(swing), 0.0);
+        let mut f_s = [Vector3::zeros(); 4];
+        for i in 0..4 {
+            if let Some(c) = &inst.contacts[i] {
+                f_s[i] = force_in_cone(
+                    &c.cone,
+                    c.cone.mu(),
+                    rng.random_range(60.0..150.0),
+                    rng.random_range(0.0..0.2),
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                );
+            }
+        }
+        let w = common::wrench_of(&inst.contacts, &f_s, &inst.p_WCom);
+        let mut G = SMatrix::<f64, 6, 12>::zeros();
+        for i in 0..4 {
+            if let Some(c) = &inst.contacts[i] {
+                G.fixed_view_mut::<3, 3>(0, 3 * i)
+                    .copy_from(&Matrix3::identity());
+                G.fixed_view_mut::<3, 3>(3, 3 * i)
+                    .copy_from(&(c.p_WF - inst.p_WCom).cross_matrix());
+            }
+        }
+        let f_ln = G.pseudo_inverse(1e-12).unwrap() * w;
+        let inactive = (0..4).all(|i| match &inst.contacts[i] {
+            None => true,
+            Some(c) => {
+                let f = f_ln.fixed_rows::<3>(3 * i).into_owned();
+                let f_n = c.cone.normal().dot(&f);
+                c.cone.margin(&f) > 1.0 && f_n > settings.min_normal_force_n + 1.0
+            }
+        });
+        if !inactive {
+            continue;
+        }
+        let sol = solver
+            .solve(&StanceProblem {
+                contacts: inst.contacts,
+                p_WCom: inst.p_WCom,
+                wrench_des: w,
+                external: &[],
+                tracking: Tracking::Exact,
+            })
+            .unwrap();
+        assert_eq!(sol.f_W[swing], Vector3::zeros());
+        for i in 0..4 {
+            let err = (sol.f_W[i] - f_ln.fixed_rows::<3>(3 * i)).amax();
+            worst = worst.max(err);
+        }
+        assert!(sol.wrench_residual.norm() <= 1e-6 * w.norm());
+        checked += 1;
+    }
+    println!("least-norm check: {checked} trials, worst force error {worst:.3e} N");
+    assert!(checked >= 100, "only {checked} trials with inactive cones");
+    assert!(worst < 1e-3, "worst force error {worst:e} N");
+}
+
+/// Three collinear contacts have no internal-force basis (`G` loses rank): the exact
+/// request is decided with the rows `G f = w` instead. A wrench the line of feet can
+/// produce is tracked; one with a torque about that line is infeasible.
+#[test]
+fn three_collinear_feet_are_decided_with_the_wrench_rows() {
+    let mut solver = StanceForceSolver::new(nominal_settings()).unwrap();
+    let cone = FrictionCone::exact(Vector3::z(), 0.7).unwrap();
+    let mut contacts = [None; 4];
+    for (i, x) in [(0, 0.3), (1, 0.0), (2, -0.3)] {
+        contacts[i] = Some(StanceContact {
+            p_WF: Vector3::new(x, 0.0, -0.45),
+            cone,
+        });
+    }
+    let along = Vector6::new(0.0, 0.0, 300.0, 0.0, -20.0, 0.0);
+    let sol = solver
+        .solve(&StanceProblem {
+            contacts,
+            p_WCom: Vector3::zeros(),
+            wrench_des: along,
+            external: &[],
+            tracking: Tracking::Exact,
+        })
+        .unwrap();
+    assert_eq!(sol.f_W[3], Vector3::zeros());
+    assert!(sol.wrench_residual.norm() <= 1e-6 * along.norm());
+    for f in &sol.f_W[..3] {
+        assert!(cone.margin(f) >= -1e-7 * f.norm());
+    }
+    // A roll torque about the line of feet (x) that no foot on it can produce.
+    let about = Vector6::new(0.0, 0.0, 300.0, 10.0, 0.0, 0.0);
+    let err = solver
+        .solve(&StanceProblem {
+            contacts,
+            p_WCom: Vector3::zeros(),
+            wrench_des: about,
+            external: &[],
+            tracking: Tracking::Exact,
+        })
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            WbcError::Infeasible { .. } | WbcError::InaccurateSolution { .. }
+        ),
+        "{err:?}"
+    );
+}

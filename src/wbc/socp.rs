@@ -31,14 +31,28 @@
 //! `||(g_t1, g_t2)|| <= mu g_n` and each bound acts on `g_n` alone (one entry of `A` per
 //! row); `f0` moves to `b`. The KKT system is 32×32 (the former formulation with 6 slack
 //! unknowns `y = W^½ (G f - w)` and 6 equality rows was 44×44 and took 1.12× the
-//! instructions with the same numerics). [`Tracking::Exact`] keeps `f` in world and the
-//! rows `G f = w`.
+//! instructions with the same numerics). [`Tracking::Exact`] of four feet keeps `f` in
+//! world and the rows `G f = w`.
+//!
+//! **Exact tracking of three feet, in the internal forces.** Every `f` with `G f = w` is
+//! `f0 + N z`: `f0 = Gᵀ (G Gᵀ)⁻¹ w` the least-norm solution (one 6×6 Cholesky solve) and
+//! the columns of `N` the three squeezes along the stance's edges (`+u` on one foot, `-u`
+//! on the other, `u` along the edge: no net force, no net torque), a basis of the null
+//! space of `G` for three non-collinear contacts. The unknowns are the three `z`, the
+//! cost `½ eps ||f||²` becomes `½ eps zᵀ NᵀN z` (`Nᵀ f0 = 0`, so no linear term), and the
+//! equality rows are gone: an 18×18 KKT system instead of 30×30, quasi-definite, solved
+//! with the least-squares numerics. On 256 seeded 3-foot requests (148 infeasible) it
+//! takes 350 k instructions per solve against 920 k (0.38×), with the same verdict on
+//! every one and forces within 3.3 mN. These are the haptic judge's problems
+//! ([`crate::planning::HapticPlugin`]). Collinear contacts (`G` of rank 5) are decided
+//! with the rows.
 //!
 //! **Set up once.** Per tracking mode, five clarabel solvers are built in
 //! [`StanceForceSolver::new`], with presolve and verbose off and a fixed sparsity
 //! pattern each: one with unknowns for all four feet and one for each 3-foot stance (9
 //! unknowns, a 24×24 KKT system in least squares; 653 k instructions per solve against
-//! 872 k for a 3-foot problem in the 4-foot pattern). The 4-foot one also serves 2- and
+//! 872 k for a 3-foot problem in the 4-foot pattern; 3 internal-force unknowns in exact
+//! tracking). The 4-foot one also serves 2- and
 //! 1-foot stances: a swing foot keeps its rows, its columns of `G` are zero and its bounds
 //! are `0 <= n·f <= 1 N`, so its optimum is exactly zero, and zero is what is reported.
 //! Each [`StanceForceSolver::solve`] picks the variant of its stance and only rewrites
@@ -133,7 +147,9 @@ pub struct StanceForceSettings {
     /// refinement) of the least-squares problems and of the probe-cap SOCP
     /// ([`super::ProbeCapSolver`]). Default [`SolverNumerics::tuned`].
     pub numerics: SolverNumerics,
-    /// The same for the [`Tracking::Exact`] problems. Default
+    /// The same for the [`Tracking::Exact`] problems with the rows `G f = w` (four feet,
+    /// or three collinear ones; three feet are solved in their internal forces, without
+    /// equality rows, with `numerics`). Default
     /// [`SolverNumerics::exact_tracking`]: their equality rows `G f = w` put a zero block
     /// in the KKT matrix, which is then not quasi-definite, and without static
     /// regularisation clarabel stalled (`InsufficientProgress`) on a feasible 3-foot
@@ -384,13 +400,60 @@ const EQ_ROWS: usize = 6;
 /// Upper normal-force bound of a swing foot's (decoupled) rows, N.
 const SWING_MAX_NORMAL_FORCE_N: f64 = 1.0;
 
-/// Number of equality rows of a tracking mode.
-fn eq_rows(tracking: Tracking) -> usize {
-    match tracking {
-        Tracking::LeastSquares => 0,
-        Tracking::Exact => EQ_ROWS,
+/// How a problem's unknowns are laid out (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Form {
+    /// [`Tracking::LeastSquares`]: cone-frame forces `g` measured from the unconstrained
+    /// optimum `f0`.
+    LeastSquares,
+    /// [`Tracking::Exact`] with world forces `f` and the rows `G f = w`.
+    ExactRows,
+    /// [`Tracking::Exact`] of a 3-foot stance in its internal forces: `f = f0 + N z`
+    /// with `f0` the least-norm solution of `G f = w` and the columns of `N` the three
+    /// squeezes along the stance's edges (a basis of the null space of `G`).
+    ExactInternal,
+}
+
+/// Number of equality rows of a form.
+fn eq_rows(form: Form) -> usize {
+    match form {
+        Form::ExactRows => EQ_ROWS,
+        Form::LeastSquares | Form::ExactInternal => 0,
     }
 }
+
+/// The internal-force modes of a 3-foot stance: mode `m` squeezes the pair
+/// `INTERNAL_PAIRS[m]` (positions in the problem's foot order) along the line between
+/// the two contacts: `+u` on the first foot, `-u` on the second, `u` the unit vector from
+/// the first contact to the second. Net force and torque are zero for any contact
+/// points, and for three non-collinear contacts the three modes span the null space of
+/// `G` (9 unknowns, rank 6).
+const INTERNAL_PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
+
+/// Per foot of a 3-foot stance (position in the problem's foot order), the modes that
+/// act on it and their signs (from [`INTERNAL_PAIRS`]).
+const INCIDENCE: [[(usize, f64); 2]; 3] = [
+    [(0, 1.0), (1, 1.0)],
+    [(0, -1.0), (2, 1.0)],
+    [(1, -1.0), (2, -1.0)],
+];
+
+/// Shortest edge, m, of a 3-foot stance solved in its internal forces; a shorter one
+/// (two contacts at one point) is solved with the rows `G f = w` instead.
+const MIN_INTERNAL_EDGE_M: f64 = 1e-6;
+
+/// Smallest sine of the angle between two edges of a 3-foot stance solved in its
+/// internal forces. Below it the contacts are (nearly) collinear: `G` loses rank (the
+/// null space grows to 4 dimensions, which the three squeezes, then parallel, do not
+/// span) or is badly conditioned, and the rows `G f = w` decide instead. 1e-3 (0.06°)
+/// is far below any stance a robot stands on (the haptic judge rejects support
+/// triangles thinner than its COM margin long before).
+const MIN_INTERNAL_SINE: f64 = 1e-3;
+
+/// Largest relative residual `||G f0 - w|| / max(||w||, 1)` of the least-norm solution
+/// for [`Form::ExactInternal`]: a larger one means `G` has lost rank (collinear
+/// contacts), and the rows `G f = w` decide instead.
+const MAX_LEAST_NORM_RESIDUAL_REL: f64 = 1e-10;
 
 /// The values of one tick, in the solver's terms.
 #[derive(Debug, Clone, Copy)]
@@ -405,8 +468,12 @@ struct TickValues {
     /// The wrench the ground forces must produce, `w_des - w_ext`.
     w: Vector6<f64>,
     /// The point the unknowns are measured from (N, per foot): the unconstrained
-    /// least-squares optimum in [`Tracking::LeastSquares`], zero in [`Tracking::Exact`].
+    /// least-squares optimum in [`Form::LeastSquares`], the least-norm solution of
+    /// `G f = w` in [`Form::ExactInternal`], zero in [`Form::ExactRows`].
     f0: [Vector3<f64>; 4],
+    /// The unit vectors of the internal-force modes ([`INTERNAL_PAIRS`]), world, in
+    /// [`Form::ExactInternal`].
+    modes: [Vector3<f64>; 3],
 }
 
 impl TickValues {
@@ -426,6 +493,7 @@ impl TickValues {
             stance: [true; 4],
             w: Vector6::new(0.0, 0.0, 350.0, 0.0, 0.0, 0.0),
             f0: [Vector3::new(0.0, 0.0, 87.5); 4],
+            modes: [Vector3::zeros(); 3],
         }
     }
 
@@ -436,6 +504,18 @@ impl TickValues {
     /// # Errors
     /// [`WbcError::SolverSetup`] if the factorisation fails (it cannot for finite data).
     fn set_unconstrained_optimum(&mut self, weights: &[f64; 6], eps: f64) -> Result<()> {
+        self.f0 = self
+            .least_norm(Some((weights, eps)))
+            .ok_or_else(|| WbcError::SolverSetup {
+                message: "internal: G Gᵀ + eps W⁻¹ is not positive definite".to_string(),
+            })?;
+        Ok(())
+    }
+
+    /// `Gᵀ (G Gᵀ + eps W⁻¹)⁻¹ w` over the stance feet (`reg = Some((W, eps))`), or the
+    /// least-norm solution `Gᵀ (G Gᵀ)⁻¹ w` of `G f = w` (`reg = None`); `None` when the
+    /// 6×6 matrix has no Cholesky factor (without `eps`: `G` not of full rank).
+    fn least_norm(&self, reg: Option<(&[f64; 6], f64)>) -> Option<[Vector3<f64>; 4]> {
         let mut m = nalgebra::Matrix6::<f64>::zeros();
         for i in (0..4).filter(|&i| self.stance[i]) {
             let rx = self.r[i].cross_matrix();
@@ -445,26 +525,72 @@ impl TickValues {
             gi.fixed_view_mut::<3, 3>(3, 0).copy_from(&rx);
             m += gi * gi.transpose();
         }
-        for k in 0..6 {
-            m[(k, k)] += eps / weights[k];
+        if let Some((weights, eps)) = reg {
+            for k in 0..6 {
+                m[(k, k)] += eps / weights[k];
+            }
         }
-        let chol = m.cholesky().ok_or_else(|| WbcError::SolverSetup {
-            message: "internal: G Gᵀ + eps W⁻¹ is not positive definite".to_string(),
-        })?;
-        let lambda = chol.solve(&self.w);
+        let lambda = m.cholesky()?.solve(&self.w);
         let (lf, lt) = (
             lambda.fixed_rows::<3>(0).into_owned(),
             lambda.fixed_rows::<3>(3).into_owned(),
         );
-        for i in 0..4 {
-            // [r]xᵀ λ_τ = λ_τ × r.
-            self.f0[i] = if self.stance[i] {
+        // [r]xᵀ λ_τ = λ_τ × r.
+        Some(std::array::from_fn(|i| {
+            if self.stance[i] {
                 lf + lt.cross(&self.r[i])
             } else {
                 Vector3::zeros()
+            }
+        }))
+    }
+
+    /// Prepares [`Form::ExactInternal`] for the 3-foot stance `feet` (in the problem's
+    /// column order): the least-norm `f0` and the modes' unit vectors. `false` (nothing
+    /// usable set) when the contacts are (nearly) collinear or two coincide: then `G`
+    /// has lost rank and the rows `G f = w` must decide.
+    fn set_internal(&mut self, feet: &[usize]) -> bool {
+        for (m, &(a, b)) in INTERNAL_PAIRS.iter().enumerate() {
+            let (Some(&ia), Some(&ib)) = (feet.get(a), feet.get(b)) else {
+                return false;
             };
+            let d = self.r[ib] - self.r[ia];
+            let len = d.norm();
+            if len.is_nan() || len <= MIN_INTERNAL_EDGE_M {
+                return false;
+            }
+            self.modes[m] = d / len;
         }
-        Ok(())
+        let sine = self.modes[0].cross(&self.modes[1]).norm();
+        if sine.is_nan() || sine < MIN_INTERNAL_SINE {
+            return false;
+        }
+        let Some(f0) = self.least_norm(None) else {
+            return false;
+        };
+        let mut wrench = Vector6::zeros();
+        for &i in feet {
+            wrench.fixed_rows_mut::<3>(0).add_assign(&f0[i]);
+            wrench
+                .fixed_rows_mut::<3>(3)
+                .add_assign(&self.r[i].cross(&f0[i]));
+        }
+        let rel = (wrench - self.w).norm() / self.w.norm().max(1.0);
+        if rel.is_nan() || rel > MAX_LEAST_NORM_RESIDUAL_REL {
+            return false;
+        }
+        self.f0 = f0;
+        true
+    }
+
+    /// Foot `k`'s (position in the 3-foot problem) force change for the internal-force
+    /// unknowns `z`, N, world.
+    fn internal_force(&self, k: usize, z: &[f64]) -> Vector3<f64> {
+        INCIDENCE[k]
+            .iter()
+            .fold(Vector3::zeros(), |acc, &(m, sign)| {
+                acc + self.modes[m] * (sign * z.get(m).copied().unwrap_or(0.0))
+            })
     }
 }
 
@@ -479,13 +605,18 @@ impl TickValues {
 /// The cones and bounds are shifted by `f0` (`b` changes, `A` keeps its per-foot
 /// blocks). The KKT system is 32×32 with the cone model.
 ///
-/// [`Tracking::Exact`]: unknowns `f`, `P = eps I`, and the rows `G f = w`.
+/// [`Tracking::Exact`] of four feet ([`Form::ExactRows`]): unknowns `f`, `P = eps I`,
+/// and the rows `G f = w`. Of three feet ([`Form::ExactInternal`]): the three
+/// internal-force unknowns `z` (`f = f0 + N z`, `f0` the least-norm solution), `P = eps
+/// NᵀN` (the same `½ eps ||f||²` less a constant, as `Nᵀ f0 = 0`), no equality rows: a
+/// KKT system of 18×18 instead of 30×30, quasi-definite, so it takes the
+/// least-squares numerics.
 struct Qp {
     solver: DefaultSolver<f64>,
     a: CscLayout,
     p: CscLayout,
     b: Vec<f64>,
-    tracking: Tracking,
+    form: Form,
     /// The feet with unknowns, in column order (3 columns each).
     feet: ArrayVec<usize, 4>,
 }
@@ -493,7 +624,7 @@ struct Qp {
 impl std::fmt::Debug for Qp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Qp")
-            .field("tracking", &self.tracking)
+            .field("form", &self.form)
             .field("feet", &self.feet)
             .field("nnz_A", &self.a.len())
             .field("nnz_P", &self.p.len())
@@ -503,8 +634,8 @@ impl std::fmt::Debug for Qp {
 }
 
 impl Qp {
-    fn num_rows(model: FrictionModel, tracking: Tracking, feet: usize) -> usize {
-        eq_rows(tracking)
+    fn num_rows(model: FrictionModel, form: Form, feet: usize) -> usize {
+        eq_rows(form)
             + 2 * feet
             + match model {
                 FrictionModel::Cone => 3 * feet,
@@ -512,20 +643,35 @@ impl Qp {
             }
     }
 
-    /// A problem with unknowns for `feet` only (the others are in swing).
-    fn new(settings: &StanceForceSettings, tracking: Tracking, feet: &[usize]) -> Result<Self> {
+    /// A problem with unknowns for `feet` only (the others are in swing);
+    /// [`Form::ExactInternal`] needs exactly three.
+    fn new(settings: &StanceForceSettings, form: Form, feet: &[usize]) -> Result<Self> {
         let feet: ArrayVec<usize, 4> = feet.iter().copied().collect();
         let nf = feet.len();
-        let n = 3 * nf;
-        let m = Self::num_rows(settings.friction_model, tracking, nf);
+        // Three internal-force unknowns, or three force components per foot.
+        let n = if form == Form::ExactInternal {
+            3
+        } else {
+            3 * nf
+        };
+        let m = Self::num_rows(settings.friction_model, form, nf);
         let mut v = TickValues::nominal();
         for i in 0..4 {
             v.stance[i] = feet.contains(&i);
         }
-        if tracking == Tracking::LeastSquares {
-            v.set_unconstrained_optimum(&settings.wrench_weights, settings.regularization)?;
-        } else {
-            v.f0 = [Vector3::zeros(); 4];
+        match form {
+            Form::LeastSquares => {
+                v.set_unconstrained_optimum(&settings.wrench_weights, settings.regularization)?
+            }
+            Form::ExactRows => v.f0 = [Vector3::zeros(); 4],
+            Form::ExactInternal => {
+                if nf != 3 || !v.set_internal(&feet) {
+                    return Err(WbcError::SolverSetup {
+                        message: "internal: the internal-force problem needs three feet"
+                            .to_string(),
+                    });
+                }
+            }
         }
         let record = |emit: &dyn Fn(&mut Emitter<'_>)| {
             let mut rec = Emitter::Record(Vec::new());
@@ -535,15 +681,15 @@ impl Qp {
                 Emitter::Write { .. } => Vec::new(),
             }
         };
-        let a_entries = record(&|e| emit_A(settings, tracking, &feet, &v, e));
-        let p_entries = record(&|e| emit_P(settings, tracking, &feet, &v, e));
+        let a_entries = record(&|e| emit_A(settings, form, &feet, &v, e));
+        let p_entries = record(&|e| emit_P(settings, form, &feet, &v, e));
         let (A, a) = CscLayout::build(m, n, &a_entries);
         let (P, p) = CscLayout::build(n, n, &p_entries);
         let mut b = vec![0.0; m];
-        fill_b(settings, tracking, &feet, &v, &mut b);
+        fill_b(settings, form, &feet, &v, &mut b);
         let q = vec![0.0; n];
         let mut cones = Vec::with_capacity(6);
-        if tracking == Tracking::Exact {
+        if form == Form::ExactRows {
             cones.push(SupportedConeT::ZeroConeT(EQ_ROWS));
         }
         match settings.friction_model {
@@ -555,9 +701,9 @@ impl Qp {
                 cones.push(SupportedConeT::NonnegativeConeT(2 * nf + 4 * nf))
             }
         }
-        let numerics = match tracking {
-            Tracking::LeastSquares => &settings.numerics,
-            Tracking::Exact => &settings.exact_numerics,
+        let numerics = match form {
+            Form::LeastSquares | Form::ExactInternal => &settings.numerics,
+            Form::ExactRows => &settings.exact_numerics,
         };
         let mut solver = clarabel_solver(settings, numerics, &P, &q, &A, &b, &cones)?;
         // One solve of the nominal data at setup: clarabel's first solve of an instance
@@ -569,7 +715,7 @@ impl Qp {
             a,
             p,
             b,
-            tracking,
+            form,
             feet,
         })
     }
@@ -583,22 +729,22 @@ impl Qp {
             message: format!("internal: {count} entries of {what} emitted, pattern has {len}"),
         };
         let mut w = self.a.writer();
-        emit_A(settings, self.tracking, &self.feet, v, &mut w);
+        emit_A(settings, self.form, &self.feet, v, &mut w);
         let count = w.count();
         if count != self.a.len() {
             return Err(internal("A", count, self.a.len()));
         }
         let mut w = self.p.writer();
-        emit_P(settings, self.tracking, &self.feet, v, &mut w);
+        emit_P(settings, self.form, &self.feet, v, &mut w);
         let count = w.count();
         if count != self.p.len() {
             return Err(internal("P", count, self.p.len()));
         }
-        fill_b(settings, self.tracking, &self.feet, v, &mut self.b);
+        fill_b(settings, self.form, &self.feet, v, &mut self.b);
         let err = |e: clarabel::solver::DataUpdateError| WbcError::SolverSetup {
             message: e.to_string(),
         };
-        if self.tracking == Tracking::LeastSquares {
+        if self.form != Form::ExactRows {
             self.solver.update_P(&self.p.nzval).map_err(err)?;
         }
         self.solver.update_A(&self.a.nzval).map_err(err)?;
@@ -610,21 +756,40 @@ impl Qp {
 
 /// Emits the upper triangle of `P` (always the same pattern, in the same order):
 /// `GᵀWG + eps I` in least squares (zero blocks for a swing foot but its `eps`), `eps I`
-/// in exact tracking.
+/// in exact tracking with rows, `eps NᵀN` (dense 3×3) in internal forces.
 #[allow(non_snake_case)]
 fn emit_P(
     settings: &StanceForceSettings,
-    tracking: Tracking,
+    form: Form,
     feet: &[usize],
     v: &TickValues,
     e: &mut Emitter<'_>,
 ) {
     let eps = settings.regularization;
-    if tracking == Tracking::Exact {
-        for k in 0..3 * feet.len() {
-            e.push(k, k, eps);
+    match form {
+        Form::ExactRows => {
+            for k in 0..3 * feet.len() {
+                e.push(k, k, eps);
+            }
+            return;
         }
-        return;
+        Form::ExactInternal => {
+            let mut ntn = nalgebra::Matrix3::<f64>::zeros();
+            for foot in &INCIDENCE {
+                for &(m, sm) in foot {
+                    for &(l, sl) in foot {
+                        ntn[(m, l)] += sm * sl * v.modes[m].dot(&v.modes[l]);
+                    }
+                }
+            }
+            for col in 0..3 {
+                for row in 0..=col {
+                    e.push(row, col, eps * ntn[(row, col)]);
+                }
+            }
+            return;
+        }
+        Form::LeastSquares => {}
     }
     let wf = nalgebra::Matrix3::from_diagonal(&Vector3::new(
         settings.wrench_weights[0],
@@ -671,15 +836,48 @@ fn frames(v: &TickValues) -> [nalgebra::Matrix3<f64>; 4] {
 #[allow(non_snake_case)]
 fn emit_A(
     settings: &StanceForceSettings,
-    tracking: Tracking,
+    form: Form,
     feet: &[usize],
     v: &TickValues,
     e: &mut Emitter<'_>,
 ) {
-    let (bound0, face0) = (eq_rows(tracking), eq_rows(tracking) + 2 * feet.len());
+    let (bound0, face0) = (eq_rows(form), eq_rows(form) + 2 * feet.len());
     for (k, &i) in feet.iter().enumerate() {
         let col = 3 * k;
-        if tracking == Tracking::Exact {
+        if form == Form::ExactInternal {
+            // Foot k's rows applied to its modes' columns: `f_i = f0_i + Σ s u_m z_m`.
+            let Some(incidence) = INCIDENCE.get(k) else {
+                continue;
+            };
+            for &(m, sign) in incidence {
+                let u = v.modes[m] * sign;
+                let un = v.n[i].dot(&u);
+                e.push(bound0 + 2 * k, m, un);
+                e.push(bound0 + 2 * k + 1, m, -un);
+            }
+            for &(m, sign) in incidence {
+                let u = v.modes[m] * sign;
+                let (un, u1, u2) = (v.n[i].dot(&u), v.t1[i].dot(&u), v.t2[i].dot(&u));
+                match settings.friction_model {
+                    FrictionModel::Cone => {
+                        let row = face0 + 3 * k;
+                        e.push(row, m, -v.mu[i] * un);
+                        e.push(row + 1, m, -u1);
+                        e.push(row + 2, m, -u2);
+                    }
+                    FrictionModel::InscribedPyramid => {
+                        let row = face0 + 4 * k;
+                        let kn = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * un;
+                        e.push(row, m, u1 - kn);
+                        e.push(row + 1, m, -u1 - kn);
+                        e.push(row + 2, m, u2 - kn);
+                        e.push(row + 3, m, -u2 - kn);
+                    }
+                }
+            }
+            continue;
+        }
+        if form == Form::ExactRows {
             let (r, on) = (v.r[i], if v.stance[i] { 1.0 } else { 0.0 });
             // Columns of G for f_i: force rows identity, torque rows [r]x.
             // [r]x e_x = (0, rz, -ry), e_y -> (-rz, 0, rx), e_z -> (ry, -rx, 0).
@@ -693,7 +891,7 @@ fn emit_A(
             e.push(3, col + 2, r.y * on);
             e.push(4, col + 2, -r.x * on);
         }
-        if tracking == Tracking::LeastSquares {
+        if form == Form::LeastSquares {
             // Unknowns g_i in the cone frame (f_i = f0_i + R_i g_i): the bounds act on
             // g_n, the cone is `||(g_t1, g_t2)|| <= mu g_n` (the pyramid
             // `|g_tk| <= (mu/√2) g_n`), shifted by f0 in `b`.
@@ -754,13 +952,13 @@ fn emit_A(
 /// (`A (f0 + d) + s = b0` becomes `A d + s = b0 - A f0`).
 fn fill_b(
     settings: &StanceForceSettings,
-    tracking: Tracking,
+    form: Form,
     feet: &[usize],
     v: &TickValues,
     b: &mut [f64],
 ) {
-    let (bound0, face0) = (eq_rows(tracking), eq_rows(tracking) + 2 * feet.len());
-    if tracking == Tracking::Exact {
+    let (bound0, face0) = (eq_rows(form), eq_rows(form) + 2 * feet.len());
+    if form == Form::ExactRows {
         for (k, bk) in b.iter_mut().take(EQ_ROWS).enumerate() {
             *bk = v.w[k];
         }
@@ -874,6 +1072,11 @@ pub(crate) fn cone_terms(
     ))
 }
 
+/// The feet of the 3-foot stance without foot `j`, in the problems' column order.
+fn three_feet(j: usize) -> ArrayVec<usize, 4> {
+    (0..4).filter(|&i| i != j).collect()
+}
+
 /// The stance-force SOCP with its clarabel solvers, set up once and reused every tick.
 #[derive(Debug)]
 pub struct StanceForceSolver {
@@ -893,16 +1096,15 @@ impl StanceForceSolver {
     /// The errors of [`StanceForceSettings::validate`], or [`WbcError::SolverSetup`].
     pub fn new(settings: StanceForceSettings) -> Result<Self> {
         settings.validate()?;
-        let variants = |tracking| -> Result<Vec<Qp>> {
-            let mut v = vec![Qp::new(&settings, tracking, &[0, 1, 2, 3])?];
+        let variants = |four, three| -> Result<Vec<Qp>> {
+            let mut v = vec![Qp::new(&settings, four, &[0, 1, 2, 3])?];
             for j in 0..4 {
-                let feet: ArrayVec<usize, 4> = (0..4).filter(|&i| i != j).collect();
-                v.push(Qp::new(&settings, tracking, &feet)?);
+                v.push(Qp::new(&settings, three, &three_feet(j))?);
             }
             Ok(v)
         };
-        let least_squares = variants(Tracking::LeastSquares)?;
-        let exact = variants(Tracking::Exact)?;
+        let least_squares = variants(Form::LeastSquares, Form::LeastSquares)?;
+        let exact = variants(Form::ExactRows, Form::ExactInternal)?;
         Ok(Self {
             settings,
             least_squares,
@@ -936,6 +1138,7 @@ impl StanceForceSolver {
             stance: [false; 4],
             w: problem.wrench_des,
             f0: [Vector3::zeros(); 4],
+            modes: [Vector3::zeros(); 3],
         };
         for ext in problem.external {
             finite_all("external force", ext.f_W.iter().chain(ext.p_W.iter()))?;
@@ -970,13 +1173,17 @@ impl StanceForceSolver {
                 self.settings.regularization,
             )?;
         }
-        let variant = match v.stance.iter().filter(|&&s| s).count() {
-            3 => 1 + v.stance.iter().position(|&s| !s).unwrap_or(0),
-            _ => 0,
+        let swing = match v.stance.iter().filter(|&&s| s).count() {
+            3 => v.stance.iter().position(|&s| !s),
+            _ => None,
         };
-        let qp = match problem.tracking {
-            Tracking::LeastSquares => &mut self.least_squares[variant],
-            Tracking::Exact => &mut self.exact[variant],
+        let qp = match (problem.tracking, swing) {
+            (Tracking::LeastSquares, Some(j)) => &mut self.least_squares[1 + j],
+            (Tracking::LeastSquares, None) => &mut self.least_squares[0],
+            // Three feet in their internal forces, unless the contacts are collinear
+            // (then the 4-foot rows, the swing foot pinned, decide).
+            (Tracking::Exact, Some(j)) if v.set_internal(&three_feet(j)) => &mut self.exact[1 + j],
+            (Tracking::Exact, _) => &mut self.exact[0],
         };
         let (status, iterations) = qp.solve(&self.settings, &v)?;
         match status {
@@ -995,10 +1202,13 @@ impl StanceForceSolver {
             if !v.stance[i] {
                 continue;
             }
-            let xi = Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
-            let f = match problem.tracking {
-                Tracking::LeastSquares => v.f0[i] + v.t1[i] * xi.x + v.t2[i] * xi.y + v.n[i] * xi.z,
-                Tracking::Exact => xi,
+            let f = match qp.form {
+                Form::LeastSquares => {
+                    let xi = Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
+                    v.f0[i] + v.t1[i] * xi.x + v.t2[i] * xi.y + v.n[i] * xi.z
+                }
+                Form::ExactRows => Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]),
+                Form::ExactInternal => v.f0[i] + v.internal_force(k, x),
             };
             if !f.iter().all(|c| c.is_finite()) {
                 return Err(WbcError::SolverFailed { status });

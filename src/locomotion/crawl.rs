@@ -5,8 +5,10 @@
 //! moves over the other three feet; the leg swings above the planned foothold; unless an
 //! earlier exploration within the reuse radius is known (recalled and judged again in the
 //! new stance), the [`ProbeDriver`] explores the foothold and the plugin's judge accepts it
-//! with its cone or rejects it; a rejected foothold is shifted, and out of shifts the least
-//! inclined too-steep candidate serves as a fallback, or the walk gives up. An accepted
+//! with its cone or rejects it; a rejected foothold is shifted; out of shifts, footholds
+//! already explored and accepted (by any leg) near the planned one are recalled (a hind
+//! foot steps where a front foot stood); then the least inclined too-steep candidate
+//! serves as a fallback, or the walk gives up. An accepted
 //! foothold is stepped onto at the centre of its touches and the landing is detected from
 //! proprioception. With `fixed_cone_mu` every foot lands with a flat-ground cone instead.
 //!
@@ -46,6 +48,10 @@ pub const MAX_EVENTS_PER_TICK: usize = 8;
 
 /// Most fallback candidates kept per step (one per rejected attempt).
 const MAX_CANDIDATES: usize = 32;
+
+/// Most known footholds recalled per step once the shifts are spent (each costs a swing
+/// and a stance check; the nearest to the planned foothold first).
+const MAX_KNOWN_ALTERNATIVES: usize = 4;
 
 /// How a foothold was decided.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -341,6 +347,64 @@ struct StepState {
     candidates: ArrayVec<(Vector3<f64>, FrictionCone), MAX_CANDIDATES>,
     /// Where the leg stood before the step (foot centre, world, m) and its cone.
     origin: Option<(Vector3<f64>, FrictionCone)>,
+}
+
+/// Where a leg out of shifts may stand instead of its planned foothold: a foothold
+/// explored before (accepted or reused) within `reach_m` of the planned one (horizontal),
+/// on the leg's side of the step's centre of mass (in the heading frame: a shift never
+/// crosses the body), farther than `in_place_m` from where the leg stands (else the step
+/// makes no progress) and farther than each other foot's clearance from it.
+#[derive(Debug, Clone, Copy)]
+struct KnownSearch {
+    /// The planned foothold, world, m.
+    foothold_W: Vector3<f64>,
+    /// The step's centre-of-mass target, world, m.
+    com_W: Vector3<f64>,
+    /// The step's heading, rad.
+    yaw_rad: f64,
+    /// The leg's side: +1 left, -1 right.
+    side: f64,
+    /// Largest horizontal distance from the planned foothold, m.
+    reach_m: f64,
+    /// Where the leg stands, world, m.
+    here_W: Vector3<f64>,
+    /// Smallest horizontal distance from where the leg stands, m.
+    in_place_m: f64,
+    /// The other feet (world, m) with the horizontal clearance to keep from each, m.
+    others: [(Vector3<f64>, f64); 3],
+}
+
+impl KnownSearch {
+    /// The `k`-th nearest admissible known foothold to the planned one (0 first), its
+    /// centre (world, m). Considers the first 16 admissible ones found (bounded work, no
+    /// heap).
+    fn nearest(&self, known: &[crate::planning::KnownFoothold], k: usize) -> Option<Vector3<f64>> {
+        let (sin, cos) = self.yaw_rad.sin_cos();
+        let mut near: ArrayVec<(f64, Vector3<f64>), 16> = ArrayVec::new();
+        for f in known {
+            if !matches!(f.decision, Decision::Accepted(_) | Decision::Reused(_)) {
+                continue;
+            }
+            let c = f.centre_W;
+            let d = (c.xy() - self.foothold_W.xy()).norm();
+            let rel = c - self.com_W;
+            let lateral = -sin * rel.x + cos * rel.y;
+            let occupied = self
+                .others
+                .iter()
+                .any(|(p, clear)| (c.xy() - p.xy()).norm() < *clear);
+            if d <= self.reach_m
+                && lateral * self.side > 0.0
+                && (c.xy() - self.here_W.xy()).norm() > self.in_place_m
+                && !occupied
+                && near.try_push((d, c)).is_err()
+            {
+                break;
+            }
+        }
+        near.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        near.get(k).map(|&(_, c)| c)
+    }
 }
 
 /// The haptic crawl: stepped once per control tick with one [`RobotState`], it returns
@@ -1130,7 +1194,11 @@ impl HapticCrawl {
         st.attempt += 1;
         let attempt = st.attempt;
         let step = st.step;
-        if let Some(next) = self.plugin.alternative(&step, attempt) {
+        let next = self.plugin.alternative(&step, attempt).or_else(|| {
+            let k = attempt.checked_sub(self.plugin.settings().max_retries + 1)?;
+            self.known_alternative(&step, k as usize, attempt)
+        });
+        if let Some(next) = next {
             if let Some(st) = self.step.as_mut() {
                 st.current = next;
             }
@@ -1188,6 +1256,43 @@ impl HapticCrawl {
                 Ok(())
             }
         }
+    }
+
+    /// The `k`-th nearest (0 first) foothold explored and accepted before, by any leg,
+    /// that `step`'s leg could stand on instead of the planned foothold (see
+    /// [`KnownSearch`]): twice the planner's `shift_m` (the outer ring of shifts) is the
+    /// reach, the plugin's reuse radius says where the leg already stands, and two foot
+    /// radii keep it off another foot. At most [`MAX_KNOWN_ALTERNATIVES`]; it is recalled
+    /// and judged in this stance like any foothold within the reuse radius. `attempt` is
+    /// recorded as the step's shift count.
+    fn known_alternative(&self, step: &PlannedStep, k: usize, attempt: u32) -> Option<PlannedStep> {
+        if k >= MAX_KNOWN_ALTERNATIVES {
+            return None;
+        }
+        let leg = step.leg;
+        let mut others = [(Vector3::zeros(), 0.0); 3];
+        for (slot, other) in others
+            .iter_mut()
+            .zip(Leg::ALL.iter().filter(|&&l| l != leg))
+        {
+            let r = self.model.leg(*other).foot_radius.unwrap_or(0.0);
+            *slot = (*self.data.foot_position(*other), 2.0 * r);
+        }
+        let search = KnownSearch {
+            foothold_W: step.foothold_W,
+            com_W: step.com_target_W,
+            yaw_rad: step.yaw_rad,
+            side: self.settings.planner.nominal_feet_B[leg.index()][1].signum(),
+            reach_m: 2.0 * self.settings.planner.shift_m,
+            here_W: *self.data.foot_position(leg),
+            in_place_m: self.plugin.settings().reuse_radius_m,
+            others,
+        };
+        search.nearest(self.plugin.known(), k).map(|c| PlannedStep {
+            foothold_W: c,
+            shift: attempt,
+            ..*step
+        })
     }
 
     fn stand_on(&mut self, leg: Leg, purpose: Landing, t: f64) {
@@ -1248,4 +1353,70 @@ fn best_fallback(
     let inclination = cone.normal().z.clamp(-1.0, 1.0).acos();
     let shrunk = cone.shrunk_mu().ok()?;
     (shrunk.atan() - inclination >= min_slack_rad).then_some((centre, cone))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planning::KnownFoothold;
+
+    fn known(x: f64, y: f64, accepted: bool) -> KnownFoothold {
+        let cone = FrictionCone::new(Vector3::z(), 0.7, 0.0).unwrap();
+        KnownFoothold {
+            centre_W: Vector3::new(x, y, 0.0),
+            decision: if accepted {
+                Decision::Accepted(cone)
+            } else {
+                Decision::Rejected(RejectReason::NoContact)
+            },
+        }
+    }
+
+    /// A left hind leg planned at (0.5, 0.2), body heading +x with its COM at (0.7, 0),
+    /// standing at (0.3, 0.2); another foot at (0.6, 0.25).
+    fn search() -> KnownSearch {
+        KnownSearch {
+            foothold_W: Vector3::new(0.5, 0.2, 0.0),
+            com_W: Vector3::new(0.7, 0.0, 0.0),
+            yaw_rad: 0.0,
+            side: 1.0,
+            reach_m: 0.1,
+            here_W: Vector3::new(0.3, 0.2, 0.0),
+            in_place_m: 0.03,
+            others: [
+                (Vector3::new(0.6, 0.25, 0.0), 0.04),
+                (Vector3::new(1.0, -0.2, 0.0), 0.04),
+                (Vector3::new(0.4, -0.2, 0.0), 0.04),
+            ],
+        }
+    }
+
+    #[test]
+    fn known_alternatives_are_the_nearest_admissible_footholds_in_order() {
+        let list = [
+            known(0.58, 0.20, true),  // 8 cm: admissible, second
+            known(0.47, 0.18, true),  // 3.6 cm: admissible, first
+            known(0.52, 0.21, false), // rejected before
+            known(0.62, 0.25, true),  // under the other foot
+            known(0.50, -0.05, true), // across the body (lateral < 0)
+            known(0.65, 0.20, true),  // beyond the reach
+            known(0.40, 0.26, true),  // 11.7 cm: beyond the reach
+        ];
+        let s = search();
+        assert_eq!(s.nearest(&list, 0), Some(Vector3::new(0.47, 0.18, 0.0)));
+        assert_eq!(s.nearest(&list, 1), Some(Vector3::new(0.58, 0.20, 0.0)));
+        assert_eq!(s.nearest(&list, 2), None);
+        // Where the leg already stands is no step.
+        let s = KnownSearch {
+            here_W: Vector3::new(0.47, 0.19, 0.0),
+            ..search()
+        };
+        assert_eq!(s.nearest(&list, 0), Some(Vector3::new(0.58, 0.20, 0.0)));
+        // The side is taken in the heading frame: turned by 180°, left is -y.
+        let s = KnownSearch {
+            yaw_rad: std::f64::consts::PI,
+            ..search()
+        };
+        assert_eq!(s.nearest(&list, 0), None);
+    }
 }

@@ -82,10 +82,11 @@ fn crawl_keeps_the_com_inside_the_support_triangle_and_advances() {
 fn crawl_rejects_a_degenerate_stance_and_bad_numbers() {
     let mut planner = CrawlPlanner::new(CrawlSettings::default()).unwrap();
     let mut state = standing_state(0.0);
-    // Three feet on a line.
+    // All four feet on a line: no leg can be lifted.
     state.feet_W[Leg::LeftFront.index()] = Vector3::new(0.36, 0.0, 0.0);
     state.feet_W[Leg::RightFront.index()] = Vector3::new(0.0, 0.0, 0.0);
     state.feet_W[Leg::RightHind.index()] = Vector3::new(-0.36, 0.0, 0.0);
+    state.feet_W[Leg::LeftHind.index()] = Vector3::new(-0.6, 0.0, 0.0);
     let err = planner
         .next_step(&state.state, &state.feet_W, &Vector3::new(1.0, 0.0, 0.0))
         .unwrap_err();
@@ -402,4 +403,45 @@ fn a_held_heading_walks_sideways_without_turning() {
     }
     planner.hold_heading(None).unwrap();
     assert_eq!(planner.held_heading(), None);
+}
+
+/// A leg whose other three feet leave the centre of mass too thin a triangle is skipped:
+/// the next leg in the crawl order that can be lifted steps, with its centre-of-mass
+/// target inside its own support triangle by the margin, and the order resumes after it.
+#[test]
+fn a_leg_that_cannot_be_lifted_is_skipped_for_the_next_one() {
+    let mut planner = CrawlPlanner::new(CrawlSettings::default()).unwrap();
+    let margin = planner.settings().com_margin_m;
+    let mut state = standing_state(0.0);
+    // LF, RF and RH on a line: LH (first in the order) cannot be lifted; LF (next) can.
+    state.feet_W[Leg::LeftFront.index()] = Vector3::new(0.36, 0.0, 0.0);
+    state.feet_W[Leg::RightFront.index()] = Vector3::new(0.0, 0.0, 0.0);
+    state.feet_W[Leg::RightHind.index()] = Vector3::new(-0.36, 0.0, 0.0);
+    let step = planner
+        .next_step(&state.state, &state.feet_W, &Vector3::new(1.0, 0.0, 0.0))
+        .unwrap()
+        .expect("a step");
+    assert_eq!(step.leg, CRAWL_ORDER[1]);
+    let tri: Vec<Vector2<f64>> = Leg::ALL
+        .iter()
+        .filter(|&&l| l != step.leg)
+        .map(|l| state.feet_W[l.index()].xy())
+        .collect();
+    let com = step.com_target_W.xy();
+    for k in 0..3 {
+        let (a, b, c) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
+        let e = (b - a).normalize();
+        // Distance of the COM target from edge a-b, signed toward the third vertex.
+        let side = e.perp(&(c - a)).signum();
+        assert!(
+            e.perp(&(com - a)) * side >= margin - 1e-9,
+            "COM target {com:?} within {margin} m of an edge"
+        );
+    }
+    // The next call plans the leg after LF in the order.
+    let next = planner
+        .next_step(&state.state, &state.feet_W, &Vector3::new(1.0, 0.0, 0.0))
+        .unwrap()
+        .expect("a step");
+    assert_eq!(next.leg, CRAWL_ORDER[2]);
 }

@@ -117,7 +117,10 @@ impl CrawlSettings {
 
 /// A static crawl gait: one leg at a time in the order LH, LF, RH, RF; before each
 /// lift the centre of mass moves to the incentre of the other three feet (the point
-/// with the largest margin), which must be at least `com_margin_m` inside.
+/// with the largest margin), which must be at least `com_margin_m` inside. A leg whose
+/// other three feet leave less is skipped for the next one in the order that can be
+/// lifted (after shifted footholds the feet may stand so); only when no leg can be lifted
+/// is the stance an error.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CrawlPlanner {
     settings: CrawlSettings,
@@ -263,22 +266,35 @@ impl FootstepPlanner for CrawlPlanner {
                 .y
                 .atan2(to_goal.x.abs().max(self.settings.heading_lookahead_m) * to_goal.x.signum())
         });
-        let leg = CRAWL_ORDER[self.phase];
-        // The stance triangle of the other three feet.
-        let mut others = [Vector2::zeros(); 3];
-        for (slot, l) in others
-            .iter_mut()
-            .zip(Leg::ALL.iter().filter(|&&l| l != leg))
-        {
-            *slot = feet_W[l.index()].xy();
+        // The leg whose turn it is, unless the other three feet leave the centre of mass
+        // too thin a triangle: then the next leg in the crawl order that can be lifted
+        // (moving it changes the triangles; the order resumes after it).
+        let mut chosen = None;
+        let mut scheduled_inradius = None;
+        for k in 0..CRAWL_ORDER.len() {
+            let phase = (self.phase + k) % CRAWL_ORDER.len();
+            let leg = CRAWL_ORDER[phase];
+            let mut others = [Vector2::zeros(); 3];
+            for (slot, l) in others
+                .iter_mut()
+                .zip(Leg::ALL.iter().filter(|&&l| l != leg))
+            {
+                *slot = feet_W[l.index()].xy();
+            }
+            let (centre, inradius) = incentre(&others[0], &others[1], &others[2]);
+            scheduled_inradius.get_or_insert(inradius);
+            if inradius >= self.settings.com_margin_m {
+                chosen = Some((phase, leg, centre));
+                break;
+            }
         }
-        let (centre, inradius) = incentre(&others[0], &others[1], &others[2]);
-        if inradius < self.settings.com_margin_m {
+        let Some((phase, leg, centre)) = chosen else {
             return Err(PlanningError::SupportTooSmall {
-                inradius_m: inradius,
+                inradius_m: scheduled_inradius.unwrap_or(0.0),
                 margin_m: self.settings.com_margin_m,
             });
-        }
+        };
+        self.phase = phase;
         // The foot lands at its nominal offset from the centre of the four feet, advanced
         // by 5/8 of a stride: in steady state every foot then moves exactly one stride per
         // cycle (the centre moves a quarter of each step), always forward. Near the goal

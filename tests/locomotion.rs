@@ -369,8 +369,8 @@ fn a_tick_allocates_nothing_of_its_own() {
 }
 
 /// The gait of the crate's robot comes from its robot file; the compact robot's, whose file
-/// overrides nothing, from its URDF: feet under the hips, body height 0.76 of the reach
-/// below the hips, stride a quarter of the stance, a standing pose that puts the feet
+/// overrides nothing, from its URDF: feet under the hips, body height 0.76 of the legs'
+/// knee-limited extension below the hips, stride a quarter of the stance, a standing pose that puts the feet
 /// there, gains scaled by mass and inertia.
 #[test]
 fn the_gait_is_derived_from_the_model() {
@@ -398,10 +398,23 @@ fn the_gait_is_derived_from_the_model() {
     let facts = RobotFacts::of(&cmodel).unwrap();
     assert!(facts.mass_kg > 12.0 && facts.mass_kg < 15.0);
     let h = c.gait.body_height_m;
+    // Its calf stops 0.92 rad short of straight: the hip-to-foot distance reaches
+    // 2 × 0.213 × cos(0.46) = 0.382 m of the 0.426 m of its links, and the body height is
+    // 0.76 of that (the legs keep the crate's robot's room to reach down).
+    let extension = 2.0 * 0.213 * (0.5f64 * 0.92).cos();
     assert!(
-        h > facts.hip_depth_m + 0.7 * facts.reach_m && h < facts.hip_depth_m + 0.8 * facts.reach_m,
+        (facts.extension_m - extension).abs() < 1e-4,
+        "extension {}",
+        facts.extension_m
+    );
+    assert!((facts.reach_m - 0.426).abs() < 1e-9);
+    assert!(
+        (h - (facts.hip_depth_m + 0.44 / 0.58 * facts.extension_m)).abs() < 1e-9,
         "body height {h}"
     );
+    // The crate's robot's knee straightens to within 0.1 rad: its extension is its reach.
+    let qfacts = RobotFacts::of(&qmodel).unwrap();
+    assert!(qfacts.reach_m - qfacts.extension_m < 2e-3 && qfacts.extension_m <= qfacts.reach_m);
     for (i, f) in c.gait.nominal_feet_B.iter().enumerate() {
         assert_eq!(*f, facts.feet_under_hips_B[i]);
     }

@@ -6,9 +6,13 @@
 //!
 //! - **Nominal feet** (base frame x-y): under the hip flexion joint, plus the lateral
 //!   offset of the hip-to-thigh link (the foot's `y` with the leg straight, `q = 0`).
-//! - **Reach** `L`: thigh plus shank length, averaged over the legs.
+//! - **Reach** `L`: thigh plus shank length, averaged over the legs (the length scale).
+//! - **Extension** `E`: the longest hip-flexion-to-foot distance the knee's joint range
+//!   allows, the least over the legs. It is `L` when the knee can straighten; a knee
+//!   stopped short of straight (the compact robot's calf stops 0.92 rad from straight:
+//!   0.382 m of its 0.426 m) reaches less.
 //! - **Body height** (base origin above the mean of the foot centres): the hip flexion
-//!   joint's depth below the base plus [`BODY_HEIGHT_OF_REACH`] `× L`, the fraction at
+//!   joint's depth below the base plus [`BODY_HEIGHT_OF_REACH`] `× E`, the fraction at
 //!   which the crate's own robot was tuned (0.44 m of its 0.58 m reach): the knee is bent
 //!   enough to reach a foothold a stride ahead and a tile's step down.
 //! - **Stride**: a quarter of the stance length (front to hind nominal feet), so a hind
@@ -50,6 +54,10 @@ pub struct RobotFacts {
     /// Thigh plus shank length (hip flexion joint to knee to foot point), mean over the
     /// legs, m.
     pub reach_m: f64,
+    /// Longest distance from the hip flexion joint to the foot point that the knee's
+    /// joint range allows (the knee as straight as its limits let it be), the least over
+    /// the legs, m.
+    pub extension_m: f64,
     /// Depth of the hip flexion joints below the base origin, mean, m.
     pub hip_depth_m: f64,
     /// Foot x-y with the leg under its hip flexion joint, base frame, m (LF, RF, LH, RH).
@@ -94,24 +102,66 @@ impl RobotFacts {
                 reason: format!("leg reach {reach} m"),
             });
         }
+        let extension = knee_limited_extension(model, &mut data)?;
         Ok(Self {
             mass_kg: model.total_mass(),
             reach_m: reach,
+            extension_m: extension,
             hip_depth_m: hip_depth,
             feet_under_hips_B: feet,
             foot_radius_m: if radius.is_finite() { radius } else { 0.0 },
         })
     }
 
-    /// The derived body height, m.
+    /// The derived body height, m: the hip depth plus [`BODY_HEIGHT_OF_REACH`] of the
+    /// knee-limited extension.
     pub fn derived_body_height_m(&self) -> f64 {
-        self.hip_depth_m + BODY_HEIGHT_OF_REACH * self.reach_m
+        self.hip_depth_m + BODY_HEIGHT_OF_REACH * self.extension_m
     }
 
-    /// The largest body height the legs can honour, m.
+    /// The largest body height the legs can honour, m: [`MAX_BODY_HEIGHT_OF_REACH`] of
+    /// the hip depth plus the knee-limited extension.
     pub fn max_body_height_m(&self) -> f64 {
-        MAX_BODY_HEIGHT_OF_REACH * (self.hip_depth_m + self.reach_m)
+        MAX_BODY_HEIGHT_OF_REACH * (self.hip_depth_m + self.extension_m)
     }
+}
+
+/// Knee angles sampled over each knee's joint range to find its straightest pose.
+const KNEE_SAMPLES: usize = 256;
+
+/// The longest hip-flexion-to-foot distance each leg's knee range allows, the least over
+/// the legs, m: the distance is sampled over the knee's range (other joints at zero; a
+/// continuous knee over a full turn). The distance is unimodal in the knee angle (largest
+/// with thigh and shank in line), so the samples bracket it to within
+/// `L (range / 256)² / 8`, below 0.02 mm for any leg under 1 m.
+fn knee_limited_extension(model: &RobotModel, data: &mut RobotData) -> Result<f64> {
+    let mut best = [0.0f64; 4];
+    for k in 0..=KNEE_SAMPLES {
+        let mut q = SVector::<f64, 12>::zeros();
+        for leg in Leg::ALL {
+            let knee = &model.leg(leg).joints[2];
+            let lo = knee.lower_rad.max(-std::f64::consts::PI);
+            let hi = knee.upper_rad.min(std::f64::consts::PI);
+            q[3 * leg.index() + 2] = lo + (hi - lo) * (k as f64 / KNEE_SAMPLES as f64);
+        }
+        model.update(data, &Vector3::zeros(), &UnitQuaternion::identity(), &q)?;
+        for leg in Leg::ALL {
+            let Some(hfe) = data.joint_pose(leg, 1) else {
+                return Err(LocomotionError::Geometry {
+                    reason: format!("leg {} has no joint frames", leg.short_name()),
+                });
+            };
+            let d = (data.foot_position(leg) - hfe.translation.vector).norm();
+            best[leg.index()] = best[leg.index()].max(d);
+        }
+    }
+    let extension = best.iter().copied().fold(f64::INFINITY, f64::min);
+    if extension.is_nan() || extension <= 1e-3 || !extension.is_finite() {
+        return Err(LocomotionError::Geometry {
+            reason: format!("leg extension {extension} m"),
+        });
+    }
+    Ok(extension)
 }
 
 /// Length and width of the stance `feet` (base frame x-y, by [`crate::wbc::Leg::index`]),

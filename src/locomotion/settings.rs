@@ -42,7 +42,8 @@ const REFERENCE_FEET_B: [[f64; 2]; 4] = [
 #[serde(default, deny_unknown_fields)]
 pub struct GaitSettings {
     /// Height of the base origin above the mean height of the feet's centres, m.
-    /// Derived: hip depth plus 0.76 of the reach (0.44 m on the crate's robot).
+    /// Derived: hip depth plus 0.76 of the legs' extension, the hip-to-foot distance with
+    /// the knee as straight as its limits allow (0.44 m on the crate's robot).
     pub body_height_m: Option<f64>,
     /// Nominal foot positions relative to the base, base frame x-y, m (LF, RF, LH, RH).
     /// Derived: under the hip flexion joints.
@@ -387,11 +388,12 @@ impl LocomotionSettings {
                 key: "gait.body_height_m",
                 value: body_height,
                 limit: format!(
-                    "at most {:.3} m: {} of the hip depth {:.3} m plus the legs' reach {:.3} m",
+                    "at most {:.3} m: {} of the hip depth {:.3} m plus the legs' extension \
+                     {:.3} m (the knees as straight as their limits allow)",
                     facts.max_body_height_m(),
                     super::geometry::MAX_BODY_HEIGHT_OF_REACH,
                     facts.hip_depth_m,
-                    facts.reach_m
+                    facts.extension_m
                 ),
             });
         }

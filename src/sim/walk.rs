@@ -263,8 +263,8 @@ pub fn walk_world(
         monitor: MonitorSettings {
             record_trace: false,
             // A fall: the base below half its standing height above the terrain (0.255 m
-            // on the crate's robot, where the monitor's default of 0.25 m was set; 0.172 m
-            // on the compact robot, for which 0.25 m was 27 % of its height).
+            // on the crate's robot, where the monitor's default of 0.25 m was set; 0.155 m
+            // on the compact robot, for which 0.25 m would be 19 % of its height).
             fall_min_trunk_height_m: 0.5 * resolved.gait.standing_base_height_m,
             ..Default::default()
         },

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{force_in_cone, instance, nominal_foot};
+use common::{instance, nominal_foot};
 use haptic_foothold::FrictionCone;
 use haptic_foothold::wbc::{
     ConeMode, Leg, StanceContact, StanceForceSettings, StanceForceSolver, StanceProblem, Tracking,
@@ -35,6 +35,56 @@ fn random_feet(rng: &mut ChaCha8Rng, max_tilt: f64) -> [common::FootParams; 4] {
     })
 }
 
+/// `G` of the stance feet (6×12, zero columns for a swing foot): force rows identity,
+/// torque rows `[p_i - p_Com]x`.
+fn grasp_matrix(inst: &common::Instance) -> SMatrix<f64, 6, 12> {
+    let mut G = SMatrix::<f64, 6, 12>::zeros();
+    for i in 0..4 {
+        if let Some(c) = &inst.contacts[i] {
+            G.fixed_view_mut::<3, 3>(0, 3 * i)
+                .copy_from(&Matrix3::identity());
+            G.fixed_view_mut::<3, 3>(3, 3 * i)
+                .copy_from(&(c.p_WF - inst.p_WCom).cross_matrix());
+        }
+    }
+    G
+}
+
+/// The instance's problem for wrench `w` with no external force, solved.
+fn solve(
+    solver: &mut StanceForceSolver,
+    inst: &common::Instance,
+    w: Vector6<f64>,
+    tracking: Tracking,
+) -> Result<haptic_foothold::wbc::StanceForces, WbcError> {
+    solver.solve(&StanceProblem {
+        contacts: inst.contacts,
+        p_WCom: inst.p_WCom,
+        wrench_des: w,
+        external: &[],
+        tracking,
+    })
+}
+
+/// Whether the 12-vector of forces `f` is strictly inside every stance foot's cone and
+/// bounds (1 N of margin).
+fn strictly_inside(
+    inst: &common::Instance,
+    f: &SMatrix<f64, 12, 1>,
+    s: &StanceForceSettings,
+) -> bool {
+    (0..4).all(|i| match &inst.contacts[i] {
+        None => true,
+        Some(c) => {
+            let f = f.fixed_rows::<3>(3 * i).into_owned();
+            let f_n = c.cone.normal().dot(&f);
+            c.cone.margin(&f) > 1.0
+                && f_n > s.min_normal_force_n + 1.0
+                && f_n < s.max_normal_force_n - 1.0
+        }
+    })
+}
+
 /// Where no cone or bound is active, the SOCP's answer is the unconstrained weighted
 /// least-squares solution `f = (GᵀWG + eps I)⁻¹ GᵀW w`, computed here with a Cholesky
 /// factorisation. Its internal (squeeze) forces, which only the small `eps` term fixes,
@@ -49,56 +99,19 @@ fn squeeze_forces_match_the_closed_form_to_a_millinewton() {
         let swing = (trial % 2 == 1).then(|| rng.random_range(0..4));
         let inst = instance(&random_feet(&mut rng, 0.3), swing, 0.0);
         // A wrench made of mostly normal forces, so that the cones are inactive.
-        let mut f_s = [Vector3::zeros(); 4];
-        for i in 0..4 {
-            if let Some(c) = &inst.contacts[i] {
-                f_s[i] = force_in_cone(
-                    &c.cone,
-                    c.cone.mu(),
-                    rng.random_range(40.0..150.0),
-                    rng.random_range(0.0..0.3),
-                    rng.random_range(0.0..std::f64::consts::TAU),
-                );
-            }
-        }
+        let f_s = common::forces_in_cones(&mut rng, &inst, 40.0..150.0, 0.3);
         let w = common::wrench_of(&inst.contacts, &f_s, &inst.p_WCom);
         // Closed form over the stance feet.
-        let mut G = SMatrix::<f64, 6, 12>::zeros();
-        for i in 0..4 {
-            if let Some(c) = &inst.contacts[i] {
-                G.fixed_view_mut::<3, 3>(0, 3 * i)
-                    .copy_from(&Matrix3::identity());
-                G.fixed_view_mut::<3, 3>(3, 3 * i)
-                    .copy_from(&(c.p_WF - inst.p_WCom).cross_matrix());
-            }
-        }
+        let G = grasp_matrix(&inst);
         let W = SMatrix::<f64, 6, 6>::from_diagonal(&Vector6::from(settings.wrench_weights));
         let H =
             G.transpose() * W * G + SMatrix::<f64, 12, 12>::identity() * settings.regularization;
         let f_cf = H.cholesky().unwrap().solve(&(G.transpose() * W * w));
         // Keep the trials where the closed form is strictly inside every cone and bound.
-        let inactive = (0..4).all(|i| match &inst.contacts[i] {
-            None => true,
-            Some(c) => {
-                let f = f_cf.fixed_rows::<3>(3 * i).into_owned();
-                let f_n = c.cone.normal().dot(&f);
-                c.cone.margin(&f) > 1.0
-                    && f_n > settings.min_normal_force_n + 1.0
-                    && f_n < settings.max_normal_force_n - 1.0
-            }
-        });
-        if !inactive {
+        if !strictly_inside(&inst, &f_cf, &settings) {
             continue;
         }
-        let sol = solver
-            .solve(&StanceProblem {
-                contacts: inst.contacts,
-                p_WCom: inst.p_WCom,
-                wrench_des: w,
-                external: &[],
-                tracking: Tracking::LeastSquares,
-            })
-            .unwrap();
+        let sol = solve(&mut solver, &inst, w, Tracking::LeastSquares).unwrap();
         let mut f_socp = SMatrix::<f64, 12, 1>::zeros();
         for i in 0..4 {
             f_socp.fixed_rows_mut::<3>(3 * i).copy_from(&sol.f_W[i]);
@@ -414,49 +427,14 @@ fn three_foot_exact_requests_are_the_least_norm_forces() {
     for _ in 0..300 {
         let swing = rng.random_range(0..4);
         let inst = instance(&random_feet(&mut rng, 0.3), Some(swing), 0.0);
-        let mut f_s = [Vector3::zeros(); 4];
-        for i in 0..4 {
-            if let Some(c) = &inst.contacts[i] {
-                f_s[i] = force_in_cone(
-                    &c.cone,
-                    c.cone.mu(),
-                    rng.random_range(60.0..150.0),
-                    rng.random_range(0.0..0.2),
-                    rng.random_range(0.0..std::f64::consts::TAU),
-                );
-            }
-        }
+        let f_s = common::forces_in_cones(&mut rng, &inst, 60.0..150.0, 0.2);
         let w = common::wrench_of(&inst.contacts, &f_s, &inst.p_WCom);
-        let mut G = SMatrix::<f64, 6, 12>::zeros();
-        for i in 0..4 {
-            if let Some(c) = &inst.contacts[i] {
-                G.fixed_view_mut::<3, 3>(0, 3 * i)
-                    .copy_from(&Matrix3::identity());
-                G.fixed_view_mut::<3, 3>(3, 3 * i)
-                    .copy_from(&(c.p_WF - inst.p_WCom).cross_matrix());
-            }
-        }
+        let G = grasp_matrix(&inst);
         let f_ln = G.pseudo_inverse(1e-12).unwrap() * w;
-        let inactive = (0..4).all(|i| match &inst.contacts[i] {
-            None => true,
-            Some(c) => {
-                let f = f_ln.fixed_rows::<3>(3 * i).into_owned();
-                let f_n = c.cone.normal().dot(&f);
-                c.cone.margin(&f) > 1.0 && f_n > settings.min_normal_force_n + 1.0
-            }
-        });
-        if !inactive {
+        if !strictly_inside(&inst, &f_ln, &settings) {
             continue;
         }
-        let sol = solver
-            .solve(&StanceProblem {
-                contacts: inst.contacts,
-                p_WCom: inst.p_WCom,
-                wrench_des: w,
-                external: &[],
-                tracking: Tracking::Exact,
-            })
-            .unwrap();
+        let sol = solve(&mut solver, &inst, w, Tracking::Exact).unwrap();
         assert_eq!(sol.f_W[swing], Vector3::zeros());
         for i in 0..4 {
             let err = (sol.f_W[i] - f_ln.fixed_rows::<3>(3 * i)).amax();

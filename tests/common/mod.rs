@@ -304,18 +304,30 @@ pub fn comparison_instance(rng: &mut impl rand::Rng) -> (Instance, Vector6<f64>)
     });
     let swing = rng.random_bool(0.5).then(|| rng.random_range(0..4));
     let inst = instance(&feet, swing, 0.0);
+    let f = forces_in_cones(rng, &inst, 20.0..200.0, 1.0);
+    let w = wrench_of(&inst.contacts, &f, &inst.p_WCom);
+    (inst, w)
+}
+
+/// Forces inside each stance foot's cone (normal force drawn in `f_n` N, tangential at up
+/// to `rho_max` of the cone's edge, in a random direction); zero for a swing foot.
+pub fn forces_in_cones(
+    rng: &mut impl rand::Rng,
+    inst: &Instance,
+    f_n: std::ops::Range<f64>,
+    rho_max: f64,
+) -> [Vector3<f64>; 4] {
     let mut f = [Vector3::zeros(); 4];
     for i in 0..4 {
         if let Some(c) = &inst.contacts[i] {
             f[i] = force_in_cone(
                 &c.cone,
                 c.cone.mu(),
-                rng.random_range(20.0..200.0),
-                rng.random_range(0.0..1.0),
+                rng.random_range(f_n.clone()),
+                rng.random_range(0.0..rho_max),
                 rng.random_range(0.0..std::f64::consts::TAU),
             );
         }
     }
-    let w = wrench_of(&inst.contacts, &f, &inst.p_WCom);
-    (inst, w)
+    f
 }

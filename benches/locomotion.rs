@@ -1,7 +1,8 @@
 //! The locomotion layer's control tick, controller included.
 //!
 //! 1. Per phase: the crate's robot walks a seeded wedge field in the simulator (default
-//!    0.6 m; `HF_BENCH_WALK_M` sets it) and every `HapticCrawl::step` is timed; the
+//!    0.6 m; `HF_BENCH_WALK_M` sets it; `HF_BENCH_ROBOT=PATH` walks another robot file)
+//!    and every `HapticCrawl::step` is timed; the
 //!    measurements are recorded and replayed into a fresh layer with nothing between the
 //!    ticks (the layer is deterministic: the same phases, the same work; a phase mismatch
 //!    is an error). Two tables give p50 / p99 / max per phase (stance, COM shift, swing,
@@ -72,7 +73,11 @@ fn phase_table() -> Result<(), Box<dyn std::error::Error>> {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(0.6);
-    let robot = RobotFile::load(RobotFile::quadruped_default_path())?;
+    // `HF_BENCH_ROBOT=assets/compact.toml` times another robot's walk.
+    let robot_path = std::env::var("HF_BENCH_ROBOT")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| RobotFile::quadruped_default_path());
+    let robot = RobotFile::load(&robot_path)?;
     let model = robot.model()?;
     let settings = WalkSettings {
         length_m: length,
@@ -130,8 +135,9 @@ fn phase_table() -> Result<(), Box<dyn std::error::Error>> {
     let mut all_in_sim: Vec<f64> = in_sim.values().flatten().copied().collect();
     print_table(
         &format!(
-            "locomotion tick by phase ({length} m walk, {:.1} s simulated, controller included), \
-             replayed without the simulator, µs:",
+            "locomotion tick by phase ({}, {length} m walk, {:.1} s simulated, controller \
+             included), replayed without the simulator, µs:",
+            robot_path.display(),
             world.time()
         ),
         &mut times,

@@ -417,7 +417,8 @@ fn friction_margin_narrows_every_cone() {
 /// A 3-foot exact request is solved in its internal forces (`f = G⁺ w + N z`). Where no
 /// cone or bound is active the answer is the least-norm solution `G⁺ w` itself (the
 /// minimiser of `½ eps ||f||²` subject to `G f = w`), computed here with a
-/// pseudo-inverse: it must match to 1e-3 N and track the wrench to 1e-6 relative.
+/// pseudo-inverse: it must match to 1e-3 N and track the wrench to 1e-6 relative, and it
+/// is returned without a clarabel solve.
 #[test]
 fn three_foot_exact_requests_are_the_least_norm_forces() {
     let settings = nominal_settings();
@@ -435,6 +436,8 @@ fn three_foot_exact_requests_are_the_least_norm_forces() {
             continue;
         }
         let sol = solve(&mut solver, &inst, w, Tracking::Exact).unwrap();
+        // Inside every cone the least-norm solution is the optimum: no solve is needed.
+        assert_eq!(sol.iterations, 0, "an inactive exact request was solved");
         assert_eq!(sol.f_W[swing], Vector3::zeros());
         for i in 0..4 {
             let err = (sol.f_W[i] - f_ln.fixed_rows::<3>(3 * i)).amax();

@@ -47,6 +47,15 @@
 //! ([`crate::planning::HapticPlugin`]). Collinear contacts (`G` of rank 5) are decided
 //! with the rows.
 //!
+//! **No solve when nothing is active (3-foot exact requests).** The internal-force form
+//! measures its unknowns from the least-norm solution `f0` of `G f = w`, the optimum
+//! without cones and bounds. When `f0` lies inside every cone and bound it is also the
+//! optimum with them, and [`StanceForceSolver::solve`] returns it as it is (`iterations`
+//! 0): exactly, where clarabel would answer to its tolerance. Most of the haptic judge's
+//! requests are of that kind. (The same holds for least squares and its unconstrained
+//! optimum, which would spare most control ticks their solve; it is not done yet: it moves
+//! every force by clarabel's tolerance and so every walk's trajectory.)
+//!
 //! **Set up once.** Per tracking mode, five clarabel solvers are built in
 //! [`StanceForceSolver::new`], with presolve and verbose off and a fixed sparsity
 //! pattern each: one with unknowns for all four feet and one for each 3-foot stance (9
@@ -382,7 +391,8 @@ pub struct StanceForces {
     pub wrench_residual: Vector6<f64>,
     /// clarabel's status (`Solved` or `AlmostSolved`).
     pub status: SolverStatus,
-    /// Interior-point iterations.
+    /// Interior-point iterations (0 when a 3-foot exact request's least-norm solution was
+    /// inside the cones and bounds and no solve was needed).
     pub iterations: u32,
 }
 
@@ -581,6 +591,27 @@ impl TickValues {
         }
         self.f0 = f0;
         true
+    }
+
+    /// Whether `f0` lies inside every stance foot's cone (or pyramid) and normal-force
+    /// bounds, and is zero on every swing foot.
+    fn f0_is_feasible(&self, settings: &StanceForceSettings) -> bool {
+        (0..4).all(|i| {
+            let f = self.f0[i];
+            if !self.stance[i] {
+                return f == Vector3::zeros();
+            }
+            let f_n = self.n[i].dot(&f);
+            let bounds = f_n >= settings.min_normal_force_n && f_n <= settings.max_normal_force_n;
+            let friction = match settings.friction_model {
+                FrictionModel::Cone => (f - self.n[i] * f_n).norm() <= self.mu[i] * f_n,
+                FrictionModel::InscribedPyramid => {
+                    let k = self.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * f_n;
+                    self.t1[i].dot(&f).abs() <= k && self.t2[i].dot(&f).abs() <= k
+                }
+            };
+            bounds && friction && f.iter().all(|c| c.is_finite())
+        })
     }
 
     /// Foot `k`'s (position in the 3-foot problem) force change for the internal-force
@@ -1117,7 +1148,9 @@ impl StanceForceSolver {
         &self.settings
     }
 
-    /// Solves one tick's problem. Allocates nothing.
+    /// Solves one tick's problem. Allocates nothing. A 3-foot exact request whose
+    /// least-norm solution lies inside the cones and bounds (see the module docs) is
+    /// answered with it, without a clarabel solve (`iterations` 0, status `Solved`).
     ///
     /// # Errors
     /// [`WbcError::NonFinite`] for bad input; [`WbcError::NoStanceFoot`];
@@ -1185,6 +1218,26 @@ impl StanceForceSolver {
             (Tracking::Exact, Some(j)) if v.set_internal(&three_feet(j)) => &mut self.exact[1 + j],
             (Tracking::Exact, _) => &mut self.exact[0],
         };
+        if qp.form == Form::ExactInternal && v.f0_is_feasible(&self.settings) {
+            // The point the unknowns are measured from, the least-norm solution of
+            // `G f = w`, is the optimum without cones and bounds; inside every cone and
+            // bound it is the optimum with them too: no solve is needed, and it is exact
+            // (the solver's answer would differ by its tolerance).
+            let mut wrench = Vector6::zeros();
+            for i in (0..4).filter(|&i| v.stance[i]) {
+                wrench.fixed_rows_mut::<3>(0).add_assign(&v.f0[i]);
+                wrench
+                    .fixed_rows_mut::<3>(3)
+                    .add_assign(&v.r[i].cross(&v.f0[i]));
+            }
+            return Ok(StanceForces {
+                f_W: v.f0,
+                mu_used: v.mu,
+                wrench_residual: wrench - v.w,
+                status: SolverStatus::Solved,
+                iterations: 0,
+            });
+        }
         let (status, iterations) = qp.solve(&self.settings, &v)?;
         match status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {}

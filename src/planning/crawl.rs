@@ -294,7 +294,6 @@ impl FootstepPlanner for CrawlPlanner {
                 margin_m: self.settings.com_margin_m,
             });
         };
-        self.phase = phase;
         // The foot lands at its nominal offset from the centre of the four feet, advanced
         // by 5/8 of a stride: in steady state every foot then moves exactly one stride per
         // cycle (the centre moves a quarter of each step), always forward. Near the goal
@@ -324,7 +323,7 @@ impl FootstepPlanner for CrawlPlanner {
             foothold.x = foot.x + capped.x;
             foothold.y = foot.y + capped.y;
         }
-        self.phase = (self.phase + 1) % CRAWL_ORDER.len();
+        self.phase = (phase + 1) % CRAWL_ORDER.len();
         Ok(Some(PlannedStep {
             leg,
             foothold_W: foothold,

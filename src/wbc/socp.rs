@@ -578,19 +578,23 @@ impl TickValues {
         let Some(f0) = self.least_norm(None) else {
             return false;
         };
-        let mut wrench = Vector6::zeros();
-        for &i in feet {
-            wrench.fixed_rows_mut::<3>(0).add_assign(&f0[i]);
-            wrench
-                .fixed_rows_mut::<3>(3)
-                .add_assign(&self.r[i].cross(&f0[i]));
-        }
-        let rel = (wrench - self.w).norm() / self.w.norm().max(1.0);
+        let rel = (self.wrench_of(&f0) - self.w).norm() / self.w.norm().max(1.0);
         if rel.is_nan() || rel > MAX_LEAST_NORM_RESIDUAL_REL {
             return false;
         }
         self.f0 = f0;
         true
+    }
+
+    /// The wrench about the COM of the stance feet's forces `f`, `[N; N·m]`.
+    fn wrench_of(&self, f: &[Vector3<f64>; 4]) -> Vector6<f64> {
+        (0..4)
+            .filter(|&i| self.stance[i])
+            .fold(Vector6::zeros(), |mut w, i| {
+                w.fixed_rows_mut::<3>(0).add_assign(&f[i]);
+                w.fixed_rows_mut::<3>(3).add_assign(&self.r[i].cross(&f[i]));
+                w
+            })
     }
 
     /// Whether `f0` lies inside every stance foot's cone (or pyramid) and normal-force
@@ -1223,17 +1227,10 @@ impl StanceForceSolver {
             // `G f = w`, is the optimum without cones and bounds; inside every cone and
             // bound it is the optimum with them too: no solve is needed, and it is exact
             // (the solver's answer would differ by its tolerance).
-            let mut wrench = Vector6::zeros();
-            for i in (0..4).filter(|&i| v.stance[i]) {
-                wrench.fixed_rows_mut::<3>(0).add_assign(&v.f0[i]);
-                wrench
-                    .fixed_rows_mut::<3>(3)
-                    .add_assign(&v.r[i].cross(&v.f0[i]));
-            }
             return Ok(StanceForces {
                 f_W: v.f0,
                 mu_used: v.mu,
-                wrench_residual: wrench - v.w,
+                wrench_residual: v.wrench_of(&v.f0) - v.w,
                 status: SolverStatus::Solved,
                 iterations: 0,
             });
@@ -1250,7 +1247,6 @@ impl StanceForceSolver {
         let x = &qp.solver.solution.x;
         let mut f_W = [Vector3::zeros(); 4];
         let mut violation: f64 = 0.0;
-        let mut wrench = Vector6::zeros();
         for (k, &i) in qp.feet.iter().enumerate() {
             if !v.stance[i] {
                 continue;
@@ -1288,10 +1284,8 @@ impl StanceForceSolver {
                 v.n[i] * f_n_p + f_t_W
             };
             f_W[i] = f;
-            wrench.fixed_rows_mut::<3>(0).add_assign(&f);
-            wrench.fixed_rows_mut::<3>(3).add_assign(&v.r[i].cross(&f));
         }
-        let residual = wrench - v.w;
+        let residual = v.wrench_of(&f_W) - v.w;
         let rel = residual.norm() / v.w.norm().max(1.0);
         let residual_bad = problem.tracking == Tracking::Exact
             && rel.partial_cmp(&self.settings.exact_residual_rel) != Some(std::cmp::Ordering::Less);

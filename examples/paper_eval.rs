@@ -6,6 +6,8 @@
 //!
 //! `cargo run --release --example paper_eval -- --json out.json`; `--robot PATH` runs another
 //! robot (a robot file), carried over to its scale; the default is the crate's own robot.
+//! `--list-trials` lists the trials; `--rrd trial.rrd --rrd-trial N` (feature `rerun`) runs
+//! trial `N` alone and writes its 3-D recording for the rerun viewer.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -50,6 +52,16 @@ struct Args {
     /// the trials were tuned).
     #[arg(long)]
     robot: Option<PathBuf>,
+    /// Print the trials (index, experiment, site, method, noise, seed) and exit.
+    #[arg(long)]
+    list_trials: bool,
+    /// Run only the trial `--rrd-trial` and write its 3-D recording for the rerun viewer
+    /// (rerun-sdk 0.36.3) to this path. Needs the `rerun` feature.
+    #[arg(long)]
+    rrd: Option<PathBuf>,
+    /// The trial to record with `--rrd`: its index in `--list-trials`.
+    #[arg(long, default_value_t = 0)]
+    rrd_trial: usize,
 }
 
 #[derive(Serialize, Clone)]
@@ -114,6 +126,91 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
     let m = xs.iter().sum::<f64>() / n;
     let v = xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n;
     (m, v.sqrt())
+}
+
+/// One line about a trial: experiment, site, method, noise, seed.
+fn describe(spec: &TrialSpec, exp: &Experiment) -> String {
+    let what = match exp {
+        Experiment::Normal { slope } => format!("normal, slope {slope:.1} rad"),
+        Experiment::Friction { mu_true } => format!("friction, mu* {mu_true:.1}"),
+    };
+    format!(
+        "{what}: inclination {:.2} rad, direction {:.2} rad, mu {:.2}; criterion {}, strategy {}, noise {}, seed {}",
+        spec.site.inclination_rad,
+        spec.site.direction_rad,
+        spec.site.mu,
+        spec.criterion.name(),
+        spec.strategy.name(),
+        if spec.noise { "on" } else { "off" },
+        spec.seed
+    )
+}
+
+/// Runs trial `index` alone and records it to `path` (feature `rerun`).
+#[cfg(feature = "rerun")]
+fn record_trial(
+    model: &haptic_foothold::wbc::RobotModel,
+    specs: &[TrialSpec],
+    meta: &[Experiment],
+    base: &TrialSettings,
+    index: usize,
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use haptic_foothold::sim::recording::{RERUN_VERSION, RerunRecorder};
+    let (Some(spec), Some(exp)) = (specs.get(index), meta.get(index)) else {
+        return Err(format!(
+            "--rrd-trial {index} is out of range: there are {} trials (0..{}; see --list-trials)",
+            specs.len(),
+            specs.len()
+        )
+        .into());
+    };
+    // The file is created before the trial runs: a bad path fails here.
+    let mut recorder = RerunRecorder::create(path, model)?;
+    println!("Recording trial {index}: {}", describe(spec, exp));
+    let settings = spec.trial_settings(base);
+    let r = haptic_foothold::sim::run_exploration_trial_observed(
+        model,
+        &spec.site,
+        &settings,
+        spec.noise,
+        spec.seed,
+        Some(&mut recorder),
+    )?;
+    println!(
+        "estimate: mu {:.3} (mu* {:.2}), normal error² {:.2e}, touches {}, slides {}, {:?}, time {:.1} s, stance slip {:.3} mm{}",
+        r.estimate.mu,
+        r.mu_true,
+        r.normal_err_sq,
+        r.estimate.touches,
+        r.estimate.slides,
+        r.estimate.classification,
+        r.time_s,
+        r.stance_slip_max_m * 1e3,
+        if r.fell { ", FELL" } else { "" }
+    );
+    let c = recorder.finish()?;
+    println!(
+        "wrote {}: {} touches, {} slides, {} robot frames (open it with `rerun {}`, rerun-sdk {RERUN_VERSION})",
+        path.display(),
+        c.touches,
+        c.slides,
+        c.robot_frames,
+        path.display()
+    );
+    Ok(())
+}
+
+#[cfg(not(feature = "rerun"))]
+fn record_trial(
+    _model: &haptic_foothold::wbc::RobotModel,
+    _specs: &[TrialSpec],
+    _meta: &[Experiment],
+    _base: &TrialSettings,
+    _index: usize,
+    _path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    Err("--rrd needs the rerun feature: cargo run --release --features rerun --example paper_eval -- --rrd PATH --rrd-trial N".into())
 }
 
 fn main() -> ExitCode {
@@ -208,6 +305,15 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
         }
+    }
+    if args.list_trials {
+        for (i, (spec, exp)) in specs.iter().zip(&meta).enumerate() {
+            println!("{i:5}  {}", describe(spec, exp));
+        }
+        return Ok(());
+    }
+    if let Some(path) = &args.rrd {
+        return record_trial(&model, &specs, &meta, &base, args.rrd_trial, path);
     }
     println!(
         "Running {} simulated explorations ({} per row, noise {}) on {} threads ...",

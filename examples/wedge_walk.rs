@@ -6,15 +6,18 @@
 //! controllers' configuration (flat-ground normal, one fixed mu, no exploration) on the
 //! same terrain. `--robot assets/compact.toml` walks another robot (a robot file: URDF,
 //! base link, legs, optional gait overrides); the default is the crate's own robot,
-//! `assets/quadruped.toml`. The exit code is non-zero if the robot falls.
+//! `assets/quadruped.toml`. `--rrd walk.rrd` (feature `rerun`) writes a 3-D recording for
+//! the rerun viewer. The exit code is non-zero if the robot falls.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
 use haptic_foothold::locomotion::{FootholdDecision, RobotFile, stance_size};
+#[cfg(feature = "rerun")]
+use haptic_foothold::sim::recording::{RERUN_VERSION, ROBOT_RATE_HZ, RerunRecorder};
 use haptic_foothold::sim::terrain::{Terrain, TerrainSettings};
-use haptic_foothold::sim::{WalkFoothold, WalkReport, WalkSettings, walk};
+use haptic_foothold::sim::{SimObserver, WalkFoothold, WalkReport, WalkSettings, walk_observed};
 use plotters::prelude::*;
 use serde::Serialize;
 
@@ -48,6 +51,11 @@ struct Args {
     /// at every foothold, no exploration.
     #[arg(long)]
     fixed_cone: Option<f64>,
+    /// Write a 3-D recording for the rerun viewer (rerun-sdk 0.36.3) to this path: terrain,
+    /// robot, touches, fitted planes, slides, cones, forces and time series on the
+    /// simulated-time timeline. Needs the `rerun` feature.
+    #[arg(long)]
+    rrd: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -80,6 +88,7 @@ struct JsonReport<'a> {
     wall_time_s: f64,
     max_stance_slip_m: f64,
     detours: u32,
+    recording: Option<String>,
     footholds: Vec<JsonFoothold<'a>>,
 }
 
@@ -184,10 +193,39 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         s.terrain.mu,
         s.terrain.tile_size_m
     );
+    // The recording's file is created before the walk: a bad path fails here.
+    #[cfg(feature = "rerun")]
+    let mut recorder = match &args.rrd {
+        Some(path) => Some(RerunRecorder::create(path, &model)?),
+        None => None,
+    };
+    #[cfg(not(feature = "rerun"))]
+    if args.rrd.is_some() {
+        return Err("--rrd needs the rerun feature: cargo run --release --features rerun --example wedge_walk -- --rrd PATH".into());
+    }
+    #[cfg(feature = "rerun")]
+    let observer = recorder.as_mut().map(|r| r as &mut dyn SimObserver);
+    #[cfg(not(feature = "rerun"))]
+    let observer: Option<&mut dyn SimObserver> = None;
     let wall = std::time::Instant::now();
-    let report = walk(&model, &robot.gait, &s, &mut |r| println!("{}", line(r)))?;
+    let report = walk_observed(
+        &model,
+        &robot.gait,
+        &s,
+        &mut |r| println!("{}", line(r)),
+        observer,
+    )?;
     let wall_s = wall.elapsed().as_secs_f64();
     summary(&report, wall_s);
+    #[cfg(feature = "rerun")]
+    if let Some(recorder) = recorder {
+        let path = recorder.path().display().to_string();
+        let c = recorder.finish()?;
+        println!(
+            "wrote {path}: {} foothold decisions, {} touches, {} slides, {} robot frames at {} Hz (open it with `rerun {path}`, rerun-sdk {})",
+            c.decisions, c.touches, c.slides, c.robot_frames, ROBOT_RATE_HZ, RERUN_VERSION
+        );
+    }
     if let Some(path) = &args.json {
         let footholds = report
             .footholds
@@ -220,6 +258,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             wall_time_s: wall_s,
             max_stance_slip_m: report.max_stance_slip_m,
             detours: report.detours,
+            recording: args.rrd.as_ref().map(|p| p.display().to_string()),
             footholds,
         };
         std::fs::write(path, serde_json::to_string_pretty(&json)?)?;

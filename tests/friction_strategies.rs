@@ -217,3 +217,35 @@ fn out_of_range_strategies_are_rejected() {
         assert!(FrictionEstimator::new(&s).is_err(), "{s:?} accepted");
     }
 }
+
+/// The posterior quantile inverts `probability_above` for both strategies, the median lies
+/// above the reported (conservative) Bisection estimate, and a bad `q` is refused.
+#[test]
+fn posterior_quantiles_invert_the_tail_probability() {
+    for strategy in [FrictionStrategy::paper(), FrictionStrategy::bisection()] {
+        let mut e = FrictionEstimator::new(&strategy).unwrap();
+        for stuck in [true, false, true, true, false] {
+            if !e.is_done() {
+                e.observe(stuck).unwrap();
+            }
+        }
+        for q in [0.05, 0.25, 0.5, 0.75, 0.95] {
+            let mu = e.quantile(q).unwrap();
+            let tail = e.probability_above(mu);
+            assert!(
+                (tail - (1.0 - q)).abs() < 1e-6,
+                "{}: q {q}, mu {mu}, P(mu* > mu) {tail}",
+                strategy.name()
+            );
+        }
+        let median = e.quantile(0.5).unwrap();
+        if strategy.name() == FrictionStrategy::bisection().name() {
+            assert!(e.estimate().mu <= median);
+        }
+        let before = e.clone();
+        for q in [-0.1, 1.5, f64::NAN] {
+            assert!(e.quantile(q).is_err());
+        }
+        assert_eq!(e, before);
+    }
+}

@@ -393,6 +393,37 @@ impl FrictionEstimator {
         }
     }
 
+    /// The `q`-quantile of the posterior of `mu*` (`q = 0.5`: the median), for plots and
+    /// recordings. Paper: the Beta posterior's quantile, by bisection of its CDF to 1e-9;
+    /// Bisection: the grid posterior's, interpolated within a cell.
+    ///
+    /// # Errors
+    /// [`EstimationError::OutOfRange`] for `q` outside `[0, 1]` or NaN.
+    pub fn quantile(&self, q: f64) -> Result<f64> {
+        if !(0.0..=1.0).contains(&q) {
+            return Err(EstimationError::OutOfRange {
+                what: "quantile q",
+                value: q,
+                allowed: "[0, 1]",
+            });
+        }
+        Ok(match &self.inner {
+            Inner::Paper(p) => {
+                let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+                while hi - lo > 1e-9 {
+                    let mid = 0.5 * (lo + hi);
+                    if incomplete_beta(mid, p.a, p.b) < q {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                0.5 * (lo + hi)
+            }
+            Inner::Bisection(b) => b.quantile(q),
+        })
+    }
+
     /// The criterion's probability `P(mu* > mu)` under the current posterior.
     pub fn probability_above(&self, mu: f64) -> f64 {
         match &self.inner {

@@ -12,6 +12,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
+use super::observe::{SimObserver, TickView};
 use super::sensors::SensorNoiseSettings;
 use super::stand::StandingSettings;
 use super::terrain::{TerrainSettings, TileSpec};
@@ -166,6 +167,24 @@ pub fn run_exploration_trial(
     noise: bool,
     seed: u64,
 ) -> Result<ExplorationResult> {
+    run_exploration_trial_observed(model, site, settings, noise, seed, None)
+}
+
+/// [`run_exploration_trial`] with an `observer` that sees the world after every control
+/// tick, from the centre-of-mass shift to the end of the exploration, and the final
+/// estimate (for example a recording: [`crate::sim::recording::RerunRecorder`], feature
+/// `rerun`). With `None` it is [`run_exploration_trial`].
+///
+/// # Errors
+/// As [`run_exploration_trial`].
+pub fn run_exploration_trial_observed(
+    model: &RobotModel,
+    site: &ProbeSite,
+    settings: &TrialSettings,
+    noise: bool,
+    seed: u64,
+    mut observer: Option<&mut dyn SimObserver>,
+) -> Result<ExplorationResult> {
     let leg = settings.leg;
     // The robot's standing pose and scale.
     let mut s = settings.clone();
@@ -251,7 +270,14 @@ pub fn run_exploration_trial(
     let mut saturated_ticks = 0u32;
     // One tick of the driver loop: the state is sensed once by the caller, the controller
     // prepared with it (its kinematics then serve the probe driver too).
-    let mut apply = |world: &mut SimWorld, out: &ControllerOutput| -> Result<()> {
+    if let Some(o) = observer.as_deref_mut() {
+        o.on_start(&world);
+    }
+    let mut apply = |world: &mut SimWorld,
+                     out: &ControllerOutput,
+                     legs: &[LegCommand; 4],
+                     probe: Option<&ProbeDriver>|
+     -> Result<()> {
         if out.held_last_command {
             held_ticks += 1;
         }
@@ -260,6 +286,15 @@ pub fn run_exploration_trial(
         }
         world.apply(&out.tau)?;
         world.step_control_period()?;
+        if let Some(o) = observer.as_deref_mut() {
+            o.on_tick(&TickView {
+                world,
+                legs,
+                forces: out.forces.as_ref(),
+                probe,
+                events: &[],
+            });
+        }
         Ok(())
     };
     while world.time() - t_shift0 < settings.com_shift_s + settings.settle_s {
@@ -270,7 +305,7 @@ pub fn run_exploration_trial(
         let out = controller
             .step(&ControllerInput { state, trunk, legs })?
             .clone();
-        apply(&mut world, &out)?;
+        apply(&mut world, &out, &legs, None)?;
     }
 
     // Swing the probing foot above the foothold.
@@ -299,7 +334,7 @@ pub fn run_exploration_trial(
         let out = controller
             .step(&ControllerInput { state, trunk, legs })?
             .clone();
-        apply(&mut world, &out)?;
+        apply(&mut world, &out, &legs, None)?;
         if done {
             break;
         }
@@ -311,7 +346,7 @@ pub fn run_exploration_trial(
         let out = controller
             .step(&ControllerInput { state, trunk, legs })?
             .clone();
-        apply(&mut world, &out)?;
+        apply(&mut world, &out, &legs, None)?;
     }
 
     // Explore.
@@ -348,9 +383,12 @@ pub fn run_exploration_trial(
         }
         legs[leg.index()] = tick.leg_command;
         let out = controller.command(&trunk, &legs)?.clone();
-        apply(&mut world, &out)?;
+        apply(&mut world, &out, &legs, Some(&driver))?;
     }
     let estimate: FootholdEstimate = *driver.explorer().estimate();
+    if let Some(o) = observer {
+        o.on_exploration_end(&world, leg, &estimate);
+    }
     let normal_true = site_normal(site);
     let stance: Vec<Leg> = Leg::ALL.iter().copied().filter(|&l| l != leg).collect();
     Ok(ExplorationResult {
@@ -439,6 +477,16 @@ pub struct TrialSpec {
     pub seed: u64,
 }
 
+impl TrialSpec {
+    /// `base` with this spec's normal criterion and friction strategy.
+    pub fn trial_settings(&self, base: &TrialSettings) -> TrialSettings {
+        let mut settings = base.clone();
+        settings.explorer.normal_criterion = self.criterion;
+        settings.explorer.friction = self.strategy;
+        settings
+    }
+}
+
 /// Runs independent trials in parallel (rayon); each is seeded by its own spec, so the
 /// results, returned in the order of `specs`, do not depend on the number of threads.
 /// `done` is called once per finished trial (e.g. to advance a progress bar).
@@ -452,9 +500,7 @@ pub fn run_trials(
     specs
         .par_iter()
         .map(|spec| {
-            let mut settings = base.clone();
-            settings.explorer.normal_criterion = spec.criterion;
-            settings.explorer.friction = spec.strategy;
+            let settings = spec.trial_settings(base);
             let r = run_exploration_trial(model, &spec.site, &settings, spec.noise, spec.seed);
             done();
             r

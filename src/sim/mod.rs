@@ -18,6 +18,9 @@
 //! - [`exploration`]: scripted exploration trials around the layer's probe driver.
 //! - [`walk`](mod@walk): the wedge walk, a short driver loop around the
 //!   [`HapticCrawl`](crate::locomotion::HapticCrawl).
+//! - [`observe`]: [`SimObserver`], the hook that sees every tick of a walk or a trial.
+//! - `recording` (feature `rerun`): a 3-D recording of a walk or a trial for the rerun
+//!   viewer, and its read-back.
 //!
 //! rapier speaks glam; the conversions live in one private module (`math`), so
 //! every public type here is nalgebra `f64`. World frame: z up, gravity `(0, 0, -9.81)`,
@@ -26,7 +29,10 @@
 pub mod error;
 pub mod exploration;
 mod math;
+pub mod observe;
 pub mod probe;
+#[cfg(feature = "rerun")]
+pub mod recording;
 pub mod robot;
 pub mod sensors;
 pub mod stand;
@@ -36,9 +42,10 @@ pub mod world;
 
 pub use error::SimError;
 pub use exploration::{
-    ExplorationResult, ProbeSite, TrialSettings, TrialSpec, run_exploration_trial, run_trials,
-    sim_explorer_settings,
+    ExplorationResult, ProbeSite, TrialSettings, TrialSpec, run_exploration_trial,
+    run_exploration_trial_observed, run_trials, sim_explorer_settings,
 };
+pub use observe::{SimObserver, TickView};
 pub use probe::FootProbe;
 pub use robot::{RobotConfiguration, RobotSimSettings};
 pub use sensors::SensorNoiseSettings;
@@ -46,7 +53,7 @@ pub use stand::{StandingSettings, standing_configuration};
 pub use terrain::{
     RandomWedgeSettings, SlopeSettings, SurfaceSample, Terrain, TerrainSettings, TileId, TileSpec,
 };
-pub use walk::{WalkFoothold, WalkReport, WalkSettings, walk, walk_world};
+pub use walk::{WalkFoothold, WalkReport, WalkSettings, walk, walk_observed, walk_world};
 pub use world::{
     EvaluationRecord, FootContactTruth, GroundTruth, MonitorSettings, PhysicsSettings, SimSettings,
     SimWorld, TraceSample, yaw_rotation,

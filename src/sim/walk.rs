@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
 use super::exploration::sim_explorer_settings;
+use super::observe::{SimObserver, TickView};
 use super::sensors::SensorNoiseSettings;
 use super::stand::StandingSettings;
 use super::terrain::{RandomWedgeSettings, TerrainSettings};
@@ -18,7 +19,7 @@ use super::world::{MonitorSettings, PhysicsSettings, SimSettings, SimWorld};
 use crate::estimation::{ExplorerSettings, FrictionCone};
 use crate::locomotion::{
     Event, FootholdDecision, FootholdRecord, GaitOverrides, GaitSettings, HapticCrawl,
-    LocomotionSettings, ProbeSettings, ResolvedSettings, StopReason,
+    LocomotionSettings, PhaseKind, ProbeSettings, ResolvedSettings, StopReason,
 };
 use crate::planning::{CrawlSettings, HapticPluginSettings, RejectReason};
 use crate::wbc::{ControllerSettings, Leg, LegCommand, RobotModel};
@@ -306,6 +307,22 @@ pub fn walk(
     settings: &WalkSettings,
     on_foothold: &mut dyn FnMut(&WalkFoothold),
 ) -> Result<WalkReport> {
+    walk_observed(model, robot_gait, settings, on_foothold, None)
+}
+
+/// [`walk`] with an `observer` that sees the world after every control tick (for example a
+/// recording: [`crate::sim::recording::RerunRecorder`], feature `rerun`). With `None` it is
+/// [`walk`]: the same ticks, the same report.
+///
+/// # Errors
+/// As [`walk`].
+pub fn walk_observed(
+    model: &RobotModel,
+    robot_gait: &GaitOverrides,
+    settings: &WalkSettings,
+    on_foothold: &mut dyn FnMut(&WalkFoothold),
+    mut observer: Option<&mut dyn SimObserver>,
+) -> Result<WalkReport> {
     settings.validate()?;
     let resolved = settings.resolve(model, robot_gait)?;
     let mut world = walk_world(model, settings, &resolved)?;
@@ -317,6 +334,9 @@ pub fn walk(
     );
     let mut crawl = HapticCrawl::new(model, resolved, start_cone, goal)?;
     let x0 = world.sense().p_WB.x;
+    if let Some(o) = observer.as_deref_mut() {
+        o.on_start(&world);
+    }
     let mut report = WalkReport {
         seed: settings.terrain.seed,
         fell: false,
@@ -361,6 +381,24 @@ pub fn walk(
         let legs = out.legs;
         let commanded = out.forces.as_ref().map(|f| f.f_W);
         world.step_control_period()?;
+        if let Some(o) = observer.as_deref_mut() {
+            let out = crawl.last_output();
+            // The probe while a leg explores, and in the tick its last slide or its
+            // decision ended the exploration.
+            let exploring = matches!(crawl.phase(), PhaseKind::Touching | PhaseKind::Sliding)
+                || out.events.iter().any(|e| match e {
+                    Event::SlideDone { .. } => true,
+                    Event::FootholdDecided(r) => r.estimate.is_some(),
+                    _ => false,
+                });
+            o.on_tick(&TickView {
+                world: &world,
+                legs: &out.legs,
+                forces: out.forces.as_ref(),
+                probe: exploring.then(|| crawl.probe()),
+                events: &out.events,
+            });
+        }
         let record = world.record();
         for leg in Leg::ALL {
             let i = leg.index();

@@ -176,7 +176,12 @@ fn a_short_walk_writes_a_recording_that_reads_back() {
     // Force arrows: every commanded-force frame has an arrow per stance foot (3 or 4).
     let arrows = contents.rows_of("world/forces/commanded", "Arrows3D:vectors");
     assert!(arrows.len() as f64 >= 0.9 * report.sim_time_s * 50.0);
-    assert!(arrows.iter().all(|r| (3..=4).contains(&r.instances)));
+    // (none in a frame whose controller held its last command)
+    assert!(
+        arrows
+            .iter()
+            .all(|r| (3..=4).contains(&r.instances) || (r.instances == 0 && report.held_ticks > 0))
+    );
     assert!(arrows.iter().any(|r| r.instances == 3), "no probing stance");
     // The robot at 50 Hz of simulated time.
     let trunk = contents.rows_of("world/robot/trunk", "Boxes3D:half_sizes");

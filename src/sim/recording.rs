@@ -751,13 +751,16 @@ impl RerunRecorder {
         );
 
         // Forces: the SOCP's on stance feet, the simulator's on feet in contact.
+        // A tick whose controller held its last command has no forces: no arrows then.
         let scale = self.force_scale_m_per_n;
-        if let Some(forces) = tick.forces {
+        {
             let (mut origins, mut vectors) = (Vec::with_capacity(4), Vec::with_capacity(4));
-            for leg in Leg::ALL {
-                if matches!(tick.legs[leg.index()], LegCommand::Stance(_)) {
-                    origins.push(f32x3(&truth.feet[leg.index()].p_W));
-                    vectors.push(f32x3(&(forces.f_W[leg.index()] * scale)));
+            if let Some(forces) = tick.forces {
+                for leg in Leg::ALL {
+                    if matches!(tick.legs[leg.index()], LegCommand::Stance(_)) {
+                        origins.push(f32x3(&truth.feet[leg.index()].p_W));
+                        vectors.push(f32x3(&(forces.f_W[leg.index()] * scale)));
+                    }
                 }
             }
             self.log(

@@ -71,6 +71,8 @@ struct JsonFoothold<'a> {
     stance_slip_mm: f64,
     friction_use_true: f64,
     friction_use_commanded: f64,
+    mu_true_landed: f64,
+    normal_err_sq_landed: f64,
     x: f64,
     y: f64,
 }
@@ -242,6 +244,8 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
                 stance_slip_mm: r.stance_slip_m * 1e3,
                 friction_use_true: r.friction_use_true,
                 friction_use_commanded: r.friction_use_commanded,
+                mu_true_landed: r.mu_true_landed,
+                normal_err_sq_landed: r.normal_err_sq_landed,
                 x: r.position_W.x,
                 y: r.position_W.y,
             })
@@ -315,6 +319,27 @@ fn summary(r: &WalkReport, wall_s: f64) {
         over,
         r.max_stance_slip_m * 1e3,
         u8::from(r.fell)
+    );
+    // Against the tile the foot stood on (its last contact point), not the one under the
+    // foothold's centre: they differ near a tile boundary.
+    let landed: Vec<&WalkFoothold> = r
+        .footholds
+        .iter()
+        .filter(|f| {
+            f.is_stance() && f.decision != FootholdDecision::Fixed && f.mu_true_landed.is_finite()
+        })
+        .collect();
+    let above = |margin: f64| {
+        landed
+            .iter()
+            .filter(|f| f.mu_est > f.mu_true_landed + margin)
+            .count()
+    };
+    println!(
+        "stance footholds against the tile the foot stood on: {}, with mu above its mu* {}, above mu* + 0.01 {}",
+        landed.len(),
+        above(0.0),
+        above(0.01)
     );
 }
 

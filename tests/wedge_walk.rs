@@ -38,6 +38,17 @@ fn a_short_wedge_field_is_crossed_without_falls_or_stance_slip() {
         "stance slip {} m",
         report.max_stance_slip_m
     );
+    // Every foothold it stood on knows the tile under its last contact point, and no cone
+    // promised more grip than that tile has (issue 11's bar: mu_est <= mu_true_landed + 0.01).
+    for f in report
+        .footholds
+        .iter()
+        .filter(|f| f.is_stance() && f.stance_slip_m > 0.0)
+    {
+        assert!(f.mu_true_landed.is_finite(), "{f:?}");
+        assert!(f.normal_err_sq_landed.is_finite(), "{f:?}");
+        assert!(f.mu_est <= f.mu_true_landed + 0.01, "{f:?}");
+    }
     // It explored: every foothold was explored and judged, or reused.
     assert!(decisions.contains(&FootholdDecision::Accepted));
     assert!(!decisions.contains(&FootholdDecision::Fixed));

@@ -175,6 +175,13 @@ pub struct WalkFoothold {
     /// true cone. Above 1 the command itself left the true cone (the estimate was wrong);
     /// a true use well above the commanded one is force tracking, not the estimate.
     pub friction_use_commanded: f64,
+    /// True friction coefficient of the tile under the foot's last contact point while it
+    /// stood on this foothold: the tile it stood on, which near a tile boundary need not be
+    /// the tile under [`Self::position_W`] (NaN for a foothold it did not stand on, or off
+    /// the field; evaluation only).
+    pub mu_true_landed: f64,
+    /// `||n - n*||²` against the normal of that tile (NaN as [`Self::mu_true_landed`]).
+    pub normal_err_sq_landed: f64,
 }
 
 impl WalkFoothold {
@@ -205,6 +212,8 @@ impl WalkFoothold {
             stance_slip_m: 0.0,
             friction_use_true: 0.0,
             friction_use_commanded: 0.0,
+            mu_true_landed: f64::NAN,
+            normal_err_sq_landed: f64::NAN,
         }
     }
 
@@ -411,6 +420,8 @@ pub fn walk_observed(
                         && let Some(t) = world.terrain().surface_at(foot.p_W.x, foot.p_W.y)
                     {
                         let n = t.normal_W.into_inner();
+                        f.mu_true_landed = t.mu;
+                        f.normal_err_sq_landed = (f.normal_est_W - n).norm_squared();
                         f.friction_use_true =
                             f.friction_use_true.max(friction_use(&foot.f_W, &n, t.mu));
                         if let Some(c) = commanded {

@@ -652,6 +652,22 @@ impl RerunRecorder {
         }
     }
 
+    fn arrows(
+        &mut self,
+        path: &str,
+        origins: Vec<[f32; 3]>,
+        vectors: Vec<[f32; 3]>,
+        colour: [u8; 4],
+    ) {
+        self.log(
+            path,
+            &Arrows3D::from_vectors(vectors)
+                .with_origins(origins)
+                .with_colors([colour])
+                .with_radii([0.004_f32]),
+        );
+    }
+
     fn robot_frame(&mut self, tick: &TickView<'_>) {
         let truth = tick.world.ground_truth();
         let s = &truth.state;
@@ -753,24 +769,21 @@ impl RerunRecorder {
         // Forces: the SOCP's on stance feet, the simulator's on feet in contact.
         // A tick whose controller held its last command has no forces: no arrows then.
         let scale = self.force_scale_m_per_n;
-        {
-            let (mut origins, mut vectors) = (Vec::with_capacity(4), Vec::with_capacity(4));
-            if let Some(forces) = tick.forces {
-                for leg in Leg::ALL {
-                    if matches!(tick.legs[leg.index()], LegCommand::Stance(_)) {
-                        origins.push(f32x3(&truth.feet[leg.index()].p_W));
-                        vectors.push(f32x3(&(forces.f_W[leg.index()] * scale)));
-                    }
+        let (mut origins, mut vectors) = (Vec::with_capacity(4), Vec::with_capacity(4));
+        if let Some(forces) = tick.forces {
+            for leg in Leg::ALL {
+                if matches!(tick.legs[leg.index()], LegCommand::Stance(_)) {
+                    origins.push(f32x3(&truth.feet[leg.index()].p_W));
+                    vectors.push(f32x3(&(forces.f_W[leg.index()] * scale)));
                 }
             }
-            self.log(
-                "world/forces/commanded",
-                &Arrows3D::from_vectors(vectors)
-                    .with_origins(origins)
-                    .with_colors([[0, 200, 220, 255]])
-                    .with_radii([0.004_f32]),
-            );
         }
+        self.arrows(
+            "world/forces/commanded",
+            origins,
+            vectors,
+            [0, 200, 220, 255],
+        );
         let (mut origins, mut vectors) = (Vec::with_capacity(4), Vec::with_capacity(4));
         for foot in &truth.feet {
             if foot.normal_force() > 1.0 {
@@ -779,13 +792,7 @@ impl RerunRecorder {
                 vectors.push(f32x3(&(foot.f_W * scale)));
             }
         }
-        self.log(
-            "world/forces/contact",
-            &Arrows3D::from_vectors(vectors)
-                .with_origins(origins)
-                .with_colors([[230, 0, 160, 255]])
-                .with_radii([0.004_f32]),
-        );
+        self.arrows("world/forces/contact", origins, vectors, [230, 0, 160, 255]);
 
         // Time series.
         let record = tick.world.record();

@@ -57,11 +57,11 @@ struct Args {
     list_trials: bool,
     /// Run only the trial `--rrd-trial` and write its 3-D recording for the rerun viewer
     /// (rerun-sdk 0.36.3) to this path. Needs the `rerun` feature.
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["json", "list_trials"])]
     rrd: Option<PathBuf>,
-    /// The trial to record with `--rrd`: its index in `--list-trials`.
-    #[arg(long, default_value_t = 0)]
-    rrd_trial: usize,
+    /// The trial to record with `--rrd`: its index in `--list-trials` (default 0).
+    #[arg(long, requires = "rrd")]
+    rrd_trial: Option<usize>,
 }
 
 #[derive(Serialize, Clone)]
@@ -313,7 +313,14 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         return Ok(());
     }
     if let Some(path) = &args.rrd {
-        return record_trial(&model, &specs, &meta, &base, args.rrd_trial, path);
+        return record_trial(
+            &model,
+            &specs,
+            &meta,
+            &base,
+            args.rrd_trial.unwrap_or(0),
+            path,
+        );
     }
     println!(
         "Running {} simulated explorations ({} per row, noise {}) on {} threads ...",

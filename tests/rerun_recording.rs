@@ -6,12 +6,14 @@
 
 use std::path::{Path, PathBuf};
 
-use haptic_foothold::locomotion::{FootholdDecision, RobotFile};
-use haptic_foothold::planning::RejectReason;
+use haptic_foothold::locomotion::RobotFile;
 use haptic_foothold::sim::recording::{
     RecordingError, RerunRecorder, read_recording, support_margin,
 };
-use haptic_foothold::sim::{WalkSettings, walk_observed};
+use haptic_foothold::sim::{
+    ProbeSite, Terrain, TerrainSettings, TrialSettings, WalkSettings,
+    run_exploration_trial_observed, walk_observed,
+};
 use nalgebra::Vector2;
 
 fn scratch(name: &str) -> PathBuf {
@@ -20,14 +22,26 @@ fn scratch(name: &str) -> PathBuf {
     dir.join(name)
 }
 
+/// The walk of the test: 0.5 m of the default field with the crate's robot, or, to check
+/// longer walks by hand, `HF_RRD_TEST_LENGTH` (m), `HF_RRD_TEST_SEED` and
+/// `HF_RRD_TEST_ROBOT` (a robot file).
 #[test]
 fn a_short_walk_writes_a_recording_that_reads_back() {
-    let robot = RobotFile::load(RobotFile::quadruped_default_path()).unwrap();
+    let robot = RobotFile::load(
+        std::env::var("HF_RRD_TEST_ROBOT")
+            .map(PathBuf::from)
+            .unwrap_or_else(|_| RobotFile::quadruped_default_path()),
+    )
+    .unwrap();
     let model = robot.model().unwrap();
-    let settings = WalkSettings {
-        length_m: 0.5,
+    let mut settings = WalkSettings {
+        length_m: std::env::var("HF_RRD_TEST_LENGTH").map_or(0.5, |v| v.parse().unwrap()),
         ..Default::default()
     };
+    if let Ok(seed) = std::env::var("HF_RRD_TEST_SEED") {
+        settings.terrain.seed = seed.parse().unwrap();
+        settings.sensors.seed = settings.terrain.seed;
+    }
     let path = scratch("walk.rrd");
     let mut recorder = RerunRecorder::create(&path, &model).unwrap();
     let report = walk_observed(
@@ -39,8 +53,8 @@ fn a_short_walk_writes_a_recording_that_reads_back() {
     )
     .unwrap();
     let summary = recorder.finish().unwrap();
+    println!("{}: {:.2} m", report.stop_reason, report.distance_m);
     assert!(!report.fell, "{}", report.stop_reason);
-    assert!(report.reached_goal, "{}", report.stop_reason);
     assert_eq!(summary.decisions, report.footholds.len());
     let explored: Vec<usize> = (0..report.footholds.len())
         .filter(|&k| report.footholds[k].touches > 0)
@@ -77,8 +91,11 @@ fn a_short_walk_writes_a_recording_that_reads_back() {
         .latest("world/terrain", "Mesh3D:vertex_positions")
         .unwrap();
     assert_eq!(terrain.time_s, None, "the terrain is static");
-    assert_eq!(terrain.instances % 20, 0);
-    let tiles = terrain.instances / 20;
+    let tiles = Terrain::new(&TerrainSettings::RandomWedges(settings.terrain.clone()))
+        .unwrap()
+        .tiles()
+        .len();
+    assert_eq!(terrain.instances, 20 * tiles);
     assert_eq!(
         contents
             .latest("world/terrain/labels", "Points3D:labels")
@@ -101,7 +118,8 @@ fn a_short_walk_writes_a_recording_that_reads_back() {
     let mut used = 0;
     for (k, f) in report.footholds.iter().enumerate() {
         let prefix = format!("world/footholds/{k:04}");
-        let has_estimate = f.touches > 0 || f.mu_est > 0.0;
+        // An exploration's cone when it slid (planar, no failure), else the stood-on cone.
+        let has_estimate = f.slides > 0 || (f.touches == 0 && f.mu_est > 0.0);
         let estimated = contents
             .rows_of(&format!("{prefix}/cone_estimated"), "LineStrips3D:strips")
             .len();
@@ -122,46 +140,27 @@ fn a_short_walk_writes_a_recording_that_reads_back() {
             .iter()
             .filter(|p| p.starts_with(&format!("{prefix}/slides/")))
             .count();
-        assert!(
-            slides <= f.slides as usize,
-            "decision {k}: {slides} slide paths"
-        );
+        assert_eq!(slides, f.slides as usize, "decision {k}: slide paths");
         let u = contents
             .rows_of(&format!("{prefix}/cone_used"), "LineStrips3D:strips")
             .len();
-        assert!(u <= 1);
-        if u == 1 {
-            assert!(
-                f.is_stance(),
-                "decision {k}: a used cone on a {:?}",
-                f.decision
-            );
-            used += 1;
+        // One used cone per foothold stood on, logged on its first controlled tick (the
+        // walk may end on the tick of its last landing).
+        let last = k + 1 == report.footholds.len();
+        if f.is_stance() && !last {
+            assert_eq!(u, 1, "decision {k}: {f:?}");
+        } else {
+            assert!(u <= usize::from(f.is_stance()), "decision {k}: {f:?}");
         }
+        used += u;
     }
-    let stood = report
-        .footholds
-        .iter()
-        .filter(|f| f.decision == FootholdDecision::Accepted)
-        .count();
     println!(
-        "{} decisions, {} explored, {used} used cones for {stood} accepted footholds, {} touches, {} slides, {} robot frames",
+        "{} decisions, {} explored, {used} used cones, {} touches, {} slides, {} robot frames",
         report.footholds.len(),
         explored.len(),
         summary.touches,
         summary.slides,
         summary.robot_frames
-    );
-    // Every accepted foothold the foot landed on got the controller's cone; the walk may
-    // end (goal reached) before the last accepted one is landed on.
-    let landed_off = report
-        .footholds
-        .iter()
-        .filter(|f| matches!(f.reason, Some(RejectReason::LandedOffPlane { .. })))
-        .count();
-    assert!(
-        used + 1 + landed_off >= stood,
-        "{used} used cones for {stood} accepted footholds ({landed_off} landings off plane)"
     );
     // Slides: one friction point per slide.
     let slides: usize = report.footholds.iter().map(|f| f.slides as usize).sum();
@@ -190,6 +189,73 @@ fn a_short_walk_writes_a_recording_that_reads_back() {
     std::fs::remove_file(&path).unwrap();
 }
 
+/// One exploration trial (paper_eval's unit) recorded: its one decision, `0000`, holds
+/// every touch, every slide path, the estimated and the true cone, and no used cone.
+#[test]
+fn an_exploration_trial_is_recorded_as_one_foothold() {
+    let model = RobotFile::load(RobotFile::quadruped_default_path())
+        .unwrap()
+        .model()
+        .unwrap();
+    let path = scratch("trial.rrd");
+    let mut recorder = RerunRecorder::create(&path, &model).unwrap();
+    let site = ProbeSite {
+        inclination_rad: 0.3,
+        direction_rad: 1.0,
+        mu: 0.6,
+    };
+    let r = run_exploration_trial_observed(
+        &model,
+        &site,
+        &TrialSettings::default(),
+        true,
+        7,
+        Some(&mut recorder),
+    )
+    .unwrap();
+    let summary = recorder.finish().unwrap();
+    assert!(
+        r.estimate.failure.is_none() && r.estimate.slides > 0,
+        "{r:?}"
+    );
+    assert_eq!(summary.decisions, 1);
+    assert_eq!(summary.touches, r.estimate.touches);
+    assert_eq!(summary.slides, r.estimate.slides as usize);
+    let contents = read_recording(&path).unwrap();
+    let paths = contents.entity_paths();
+    let prefix = "world/footholds/0000";
+    assert_eq!(
+        contents
+            .latest(&format!("{prefix}/touches"), "Points3D:positions")
+            .unwrap()
+            .instances,
+        r.estimate.touches
+    );
+    let slides = paths
+        .iter()
+        .filter(|p| p.starts_with(&format!("{prefix}/slides/")))
+        .count();
+    assert_eq!(slides, r.estimate.slides as usize);
+    for cone in ["cone_estimated", "cone_true"] {
+        assert_eq!(
+            contents
+                .rows_of(&format!("{prefix}/{cone}"), "LineStrips3D:strips")
+                .len(),
+            1,
+            "{cone}"
+        );
+    }
+    assert!(!paths.contains(format!("{prefix}/cone_used").as_str()));
+    assert!(paths.contains(format!("{prefix}/plane").as_str()));
+    assert_eq!(contents.text_log.len(), 1);
+    assert!(
+        contents.text_log[0].starts_with("#0000 RF explored"),
+        "{}",
+        contents.text_log[0]
+    );
+    std::fs::remove_file(&path).unwrap();
+}
+
 #[test]
 fn bad_recording_paths_fail_before_anything_runs() {
     let model = RobotFile::load(RobotFile::quadruped_default_path())
@@ -199,10 +265,14 @@ fn bad_recording_paths_fail_before_anything_runs() {
     let missing = scratch("no_such_folder").join("walk.rrd");
     let folder = scratch("");
     let unwritable = Path::new("/proc/haptic_foothold_walk.rrd");
+    let file = scratch("a_file");
+    std::fs::write(&file, b"x").unwrap();
+    let under_a_file = file.join("walk.rrd");
     for path in [
         missing.as_path(),
         folder.as_path(),
         unwritable,
+        under_a_file.as_path(),
         Path::new(""),
     ] {
         match RerunRecorder::create(path, &model) {

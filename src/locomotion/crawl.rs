@@ -109,7 +109,8 @@ pub struct FootholdRecord {
     pub position_W: Vector3<f64>,
     /// The cone the foot stands on (accepted, reused, fallback, fixed).
     pub cone: Option<FrictionCone>,
-    /// The exploration's estimate, when the foothold was explored this time.
+    /// The exploration's estimate, when the foothold was explored this time (also on a
+    /// landing that rejected it after the exploration: its touches and slides stay with it).
     pub estimate: Option<FootholdEstimate>,
     /// Time of the decision (the measurement's), s.
     pub time_s: f64,
@@ -289,6 +290,16 @@ impl Landing {
             | Landing::Accepted(c, _)
             | Landing::Fallback(c)
             | Landing::Returned(c) => c,
+        }
+    }
+
+    /// The exploration's estimate, when the foothold was explored for this landing (a
+    /// rejected landing reports it, so that the touches and slides stay with their
+    /// decision).
+    fn estimate(&self) -> Option<FootholdEstimate> {
+        match self {
+            Landing::Accepted(_, e) => Some(*e),
+            _ => None,
         }
     }
 }
@@ -979,7 +990,7 @@ impl HapticCrawl {
                                 reason: Some(reason),
                                 position_W: p,
                                 cone: Some(*purpose.cone()),
-                                estimate: None,
+                                estimate: purpose.estimate(),
                                 time_s: t,
                             });
                             if matches!(purpose, Landing::Fallback(_) | Landing::Returned(_)) {
@@ -1009,7 +1020,7 @@ impl HapticCrawl {
                         reason: Some(RejectReason::NoContact),
                         position_W,
                         cone: None,
-                        estimate: None,
+                        estimate: purpose.estimate(),
                         time_s: t,
                     });
                     self.next_alternative(RejectReason::NoContact, t)?;

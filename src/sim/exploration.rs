@@ -172,7 +172,7 @@ pub fn run_exploration_trial(
 
 /// [`run_exploration_trial`] with an `observer` that sees the world after every control
 /// tick, from the centre-of-mass shift to the end of the exploration, and the final
-/// estimate (for example a recording: [`crate::sim::recording::RerunRecorder`], feature
+/// estimate (for example a recording: `sim::recording::RerunRecorder`, feature
 /// `rerun`). With `None` it is [`run_exploration_trial`].
 ///
 /// # Errors

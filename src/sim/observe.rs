@@ -1,5 +1,5 @@
 //! Watching a simulated run tick by tick: the hook that a recording (feature `rerun`:
-//! [`crate::sim::recording::RerunRecorder`]) or any other evaluation plugs into.
+//! `sim::recording::RerunRecorder`) or any other evaluation plugs into.
 //!
 //! A driver loop ([`crate::sim::walk::walk_observed`],
 //! [`crate::sim::exploration::run_exploration_trial_observed`]) hands its observer a
@@ -21,10 +21,11 @@ pub struct TickView<'a> {
     /// The leg commands the controller was given this tick.
     pub legs: &'a [LegCommand; 4],
     /// The commanded (SOCP) stance forces of this tick, ground reaction forces on the robot,
-    /// world, N (`None` when the controller held its last command).
+    /// world, N (`None` when the controller held its last command or solved no SOCP).
     pub forces: Option<&'a StanceForces>,
-    /// The probe driver while a leg explores (touches, settles or slides), and in the tick
-    /// that ends an exploration (its last slide, or its decision); `None` otherwise.
+    /// The probe driver while a leg explores (touches, settles or slides) or its
+    /// exploration is judged, and in the tick of the exploration's decision; `None`
+    /// otherwise.
     pub probe: Option<&'a ProbeDriver>,
     /// The locomotion layer's events of this tick (empty in an exploration trial, which runs
     /// no layer).

@@ -25,7 +25,7 @@
 //! | `world/footholds/NNNN/cone_estimated` | the estimated cone (normal, mu): blue, red when its mu is above the true one |
 //! | `world/footholds/NNNN/cone_used` | the shrunk cone the controller used for the stance foot (its `mu_used`), green |
 //! | `world/footholds/NNNN/cone_true` | the true cone of the tile under the foothold, orange |
-//! | `plots/friction/median`, `plots/friction/reported` | the friction posterior's median and the reported (conservative) quantile, per slide |
+//! | `plots/friction/median`, `plots/friction/reported` | the friction posterior's median and the estimate it would report now (Bisection: the conservative quantile; Paper: the probed ratio), per slide |
 //! | `plots/friction/ratio` | the force ratio of each slide |
 //! | `plots/slide_normal_force_cap_n` | the slide's normal-force cap, N |
 //! | `plots/stance_slip_mm/LF` … `RH` | each stance foot's slip in its contact episode, mm |
@@ -113,14 +113,16 @@ type PendingCone = (usize, FrictionCone, Vector3<f64>);
 
 /// Writes a walk or a trial to an `.rrd` file; see the [module docs](self) for what it
 /// holds. Build it with [`RerunRecorder::create`] before the run (a bad path fails there),
-/// pass it as the run's observer, then call [`RerunRecorder::finish`].
+/// pass it as the run's observer, then call [`RerunRecorder::finish`]. One recorder
+/// records one run.
 pub struct RerunRecorder {
     rec: RecordingStream,
     path: PathBuf,
     model: RobotModel,
     data: RobotData,
     force_scale_m_per_n: f64,
-    next_frame_s: f64,
+    /// The last robot frame's index, `floor(t * ROBOT_RATE_HZ)`.
+    last_frame: Option<i64>,
     /// The number of the next decision (the exploration in progress is recorded under it).
     decisions: usize,
     touches_seen: usize,
@@ -184,16 +186,28 @@ impl RerunRecorder {
         }
         if let Some(parent) = path.parent()
             && !parent.as_os_str().is_empty()
-            && !parent.is_dir()
+            && !parent.exists()
         {
             return Err(bad(format!(
                 "the folder {} does not exist",
                 parent.display()
             )));
         }
+        if let Some(parent) = path.parent()
+            && parent.exists()
+            && !parent.is_dir()
+        {
+            return Err(bad(format!("{} is not a folder", parent.display())));
+        }
+        // Enabled explicitly: the environment variable RERUN=off must not turn a requested
+        // recording into no file.
         let rec = rerun::RecordingStreamBuilder::new("haptic_foothold")
+            .enabled(true)
             .save(path)
             .map_err(|e| bad(e.to_string()))?;
+        if !rec.is_enabled() {
+            return Err(bad("rerun disabled the recording".into()));
+        }
         let weight = model.total_mass() * STANDARD_GRAVITY;
         let mut recorder = Self {
             rec,
@@ -206,7 +220,7 @@ impl RerunRecorder {
             } else {
                 1e-3
             },
-            next_frame_s: f64::NEG_INFINITY,
+            last_frame: None,
             decisions: 0,
             touches_seen: 0,
             slides_seen: 0,
@@ -274,7 +288,7 @@ impl RerunRecorder {
     fn log_series_styles(&mut self) {
         let styles: [(&str, [u8; 4], &str); 5] = [
             ("plots/friction/median", BLUE, "posterior median"),
-            ("plots/friction/reported", GREEN, "reported quantile"),
+            ("plots/friction/reported", GREEN, "reported estimate"),
             ("plots/friction/ratio", [140, 140, 140, 255], "slide ratio"),
             (
                 "plots/slide_normal_force_cap_n",
@@ -422,7 +436,7 @@ impl RerunRecorder {
     }
 
     /// Touches, fitted plane, estimated and true cones of decision `k` at `p` (a foot
-    /// centre, world, m).
+    /// centre, world, m); returns the true mu under the contact point (NaN off the field).
     fn log_foothold(
         &mut self,
         world: &SimWorld,
@@ -431,10 +445,21 @@ impl RerunRecorder {
         p: &Vector3<f64>,
         estimate: Option<&FootholdEstimate>,
         cone: Option<&FrictionCone>,
-    ) {
+    ) -> f64 {
         let r = self.foot_radius(leg);
         let prefix = format!("world/footholds/{k:04}");
-        let truth = world.terrain().surface_at(p.x, p.y);
+        // The estimated cone: an exploration's when it made one (planar, slid, no failure),
+        // else the cone the foot stands on (reused, fixed, fallback).
+        let est = match (estimate, cone) {
+            (Some(e), _) => e.cone().ok().map(|c| (c.normal().into_inner(), c.mu())),
+            (None, Some(c)) => Some((c.normal().into_inner(), c.mu())),
+            (None, None) => None,
+        };
+        // The ground truth under the contact point (the foot centre minus its radius along
+        // the normal), as `WalkFoothold::mu_true_landed`.
+        let n_guess = est.map_or(Vector3::z(), |(n, _)| n);
+        let contact = p - n_guess * r;
+        let truth = world.terrain().surface_at(contact.x, contact.y);
         let mu_true = truth.map_or(f64::NAN, |t| t.mu);
         if let Some(e) = estimate
             && e.touches > 0
@@ -483,11 +508,6 @@ impl RerunRecorder {
                 );
             }
         }
-        let est = match (estimate, cone) {
-            (Some(e), _) => Some((e.normal_W.into_inner(), e.mu)),
-            (None, Some(c)) => Some((c.normal().into_inner(), c.mu())),
-            (None, None) => None,
-        };
         if let Some((n, mu)) = est {
             let over = mu > mu_true;
             self.log_cone(
@@ -508,6 +528,7 @@ impl RerunRecorder {
                 format!("mu* {:.2}", t.mu),
             );
         }
+        mu_true
     }
 
     fn decision(&mut self, world: &SimWorld, record: &FootholdRecord) {
@@ -518,7 +539,7 @@ impl RerunRecorder {
         self.slides_seen = 0;
         self.slide_path.clear();
         let p = record.position_W;
-        self.log_foothold(
+        let mu_true = self.log_foothold(
             world,
             k,
             record.leg,
@@ -526,10 +547,6 @@ impl RerunRecorder {
             record.estimate.as_ref(),
             record.cone.as_ref(),
         );
-        let mu_true = world
-            .terrain()
-            .surface_at(p.x, p.y)
-            .map_or(f64::NAN, |t| t.mu);
         let (mu, touches, slides) = match (&record.estimate, &record.cone) {
             (Some(e), _) => (e.mu, e.touches, e.slides),
             (None, Some(c)) => (c.mu(), 0, 0),
@@ -671,11 +688,10 @@ impl RerunRecorder {
     fn robot_frame(&mut self, tick: &TickView<'_>) {
         let truth = tick.world.ground_truth();
         let s = &truth.state;
-        if self
-            .model
-            .update(&mut self.data, &s.p_WB, &s.R_WB, &s.q)
-            .is_err()
-        {
+        let r = self.model.update(&mut self.data, &s.p_WB, &s.R_WB, &s.q);
+        if r.is_err() {
+            // A non-finite true state (the physics diverged): kept for `finish`.
+            self.keep(r);
             return;
         }
         self.summary.robot_frames += 1;
@@ -913,7 +929,7 @@ impl SimObserver for RerunRecorder {
                 Event::FootholdDecided(record) => self.decision(tick.world, record),
                 Event::StepDone { leg, cone } => {
                     let i = leg.index();
-                    if let Some((k, p)) = self.stance_on[i] {
+                    if let Some((k, p)) = self.stance_on[i].take() {
                         let n = cone.normal().into_inner();
                         self.pending_used[i] = Some((k, *cone, p - n * self.foot_radius(*leg)));
                     }
@@ -922,8 +938,11 @@ impl SimObserver for RerunRecorder {
             }
         }
         self.used_cones(tick);
-        if t + 1e-9 >= self.next_frame_s {
-            self.next_frame_s = t + 1.0 / ROBOT_RATE_HZ;
+        // One frame in each 1/ROBOT_RATE_HZ slot of simulated time, whatever the control
+        // period.
+        let frame = (t * ROBOT_RATE_HZ + 1e-9).floor() as i64;
+        if self.last_frame.is_none_or(|last| frame > last) {
+            self.last_frame = Some(frame);
             self.robot_frame(tick);
         }
     }
@@ -936,11 +955,7 @@ impl SimObserver for RerunRecorder {
         let p = estimate
             .contact_centre()
             .unwrap_or_else(|| world.ground_truth().feet[leg.index()].p_WF);
-        self.log_foothold(world, k, leg, &p, Some(estimate), None);
-        let mu_true = world
-            .terrain()
-            .surface_at(p.x, p.y)
-            .map_or(f64::NAN, |t| t.mu);
+        let mu_true = self.log_foothold(world, k, leg, &p, Some(estimate), None);
         let text = format!(
             "#{k:04} {} explored at ({:.3}, {:.3}, {:.3}) m: mu* {mu_true:.2}, mu {:.3}, touches {}, slides {}, {:?}{}",
             leg.short_name(),

@@ -320,7 +320,7 @@ pub fn walk(
 }
 
 /// [`walk`] with an `observer` that sees the world after every control tick (for example a
-/// recording: [`crate::sim::recording::RerunRecorder`], feature `rerun`). With `None` it is
+/// recording: `sim::recording::RerunRecorder`, feature `rerun`). With `None` it is
 /// [`walk`]: the same ticks, the same report.
 ///
 /// # Errors
@@ -392,14 +392,16 @@ pub fn walk_observed(
         world.step_control_period()?;
         if let Some(o) = observer.as_deref_mut() {
             let out = crawl.last_output();
-            // The probe while a leg explores, and in the tick its last slide or its
-            // decision ended the exploration.
-            let exploring = matches!(crawl.phase(), PhaseKind::Touching | PhaseKind::Sliding)
-                || out.events.iter().any(|e| match e {
-                    Event::SlideDone { .. } => true,
-                    Event::FootholdDecided(r) => r.estimate.is_some(),
-                    _ => false,
-                });
+            // The probe while a leg explores or its exploration is judged, and in the tick
+            // its last slide or its decision ended the exploration.
+            let exploring = matches!(
+                crawl.phase(),
+                PhaseKind::Touching | PhaseKind::Sliding | PhaseKind::Judging
+            ) || out.events.iter().any(|e| match e {
+                Event::SlideDone { .. } => true,
+                Event::FootholdDecided(r) => r.estimate.is_some(),
+                _ => false,
+            });
             o.on_tick(&TickView {
                 world: &world,
                 legs: &out.legs,

@@ -14,7 +14,15 @@ use haptic_foothold::sim::{
     ProbeSite, Terrain, TerrainSettings, TrialSettings, WalkSettings,
     run_exploration_trial_observed, walk_observed,
 };
+use haptic_foothold::wbc::RobotModel;
 use nalgebra::Vector2;
+
+fn quadruped_model() -> RobotModel {
+    RobotFile::load(RobotFile::quadruped_default_path())
+        .unwrap()
+        .model()
+        .unwrap()
+}
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hf_rerun_{}", std::process::id()));
@@ -193,10 +201,7 @@ fn a_short_walk_writes_a_recording_that_reads_back() {
 /// every touch, every slide path, the estimated and the true cone, and no used cone.
 #[test]
 fn an_exploration_trial_is_recorded_as_one_foothold() {
-    let model = RobotFile::load(RobotFile::quadruped_default_path())
-        .unwrap()
-        .model()
-        .unwrap();
+    let model = quadruped_model();
     let path = scratch("trial.rrd");
     let mut recorder = RerunRecorder::create(&path, &model).unwrap();
     let site = ProbeSite {
@@ -258,10 +263,7 @@ fn an_exploration_trial_is_recorded_as_one_foothold() {
 
 #[test]
 fn bad_recording_paths_fail_before_anything_runs() {
-    let model = RobotFile::load(RobotFile::quadruped_default_path())
-        .unwrap()
-        .model()
-        .unwrap();
+    let model = quadruped_model();
     let missing = scratch("no_such_folder").join("walk.rrd");
     let folder = scratch("");
     let unwritable = Path::new("/proc/haptic_foothold_walk.rrd");

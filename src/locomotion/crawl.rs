@@ -91,6 +91,19 @@ impl FootholdDecision {
             FootholdDecision::GivenUp => "given_up",
         }
     }
+
+    /// Whether the foot stands on the foothold after this decision (accepted, reused,
+    /// fallback, fixed, or returned to before a detour).
+    pub const fn is_stance(self) -> bool {
+        matches!(
+            self,
+            FootholdDecision::Accepted
+                | FootholdDecision::Reused
+                | FootholdDecision::AcceptedLowMargin
+                | FootholdDecision::Fixed
+                | FootholdDecision::Returned
+        )
+    }
 }
 
 /// One foothold decision.

@@ -38,7 +38,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Isometry3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Isometry3, Unit, UnitQuaternion, Vector2, Vector3};
 use rerun::RecordingStream;
 use rerun::archetypes::{
     Arrows3D, Boxes3D, Capsules3D, LineStrips3D, Mesh3D, Points3D, Scalars, SeriesLines, TextLog,
@@ -54,7 +54,7 @@ use rerun::datatypes::Quaternion;
 use super::observe::{SimObserver, TickView};
 use super::terrain::Terrain;
 use super::world::SimWorld;
-use crate::estimation::{Classification, FootholdEstimate, FrictionCone};
+use crate::estimation::{Classification, FootholdEstimate, FrictionCone, surface_frame};
 use crate::locomotion::{Event, FootholdDecision, FootholdRecord};
 use crate::wbc::model::STANDARD_GRAVITY;
 use crate::wbc::{Leg, LegCommand, RobotData, RobotModel};
@@ -137,6 +137,16 @@ pub struct RerunRecorder {
 
 fn f32x3(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
+}
+
+/// The crate's surface frame of `n` ([`surface_frame`]) as its tangents and unit normal.
+fn tangents(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let m = surface_frame(&Unit::new_normalize(*n)).into_inner();
+    (
+        m.column(0).into_owned(),
+        m.column(1).into_owned(),
+        m.column(2).into_owned(),
+    )
 }
 
 fn quat(q: &UnitQuaternion<f64>) -> RotationQuat {
@@ -392,13 +402,7 @@ impl RerunRecorder {
         mu: f64,
     ) -> Vec<Vec<[f32; 3]>> {
         let h = (2.5 * self.foot_radius(leg)).max(0.05);
-        let n = n.normalize();
-        let t1 = if n.x.abs() < 0.9 {
-            Vector3::x().cross(&n).normalize()
-        } else {
-            Vector3::y().cross(&n).normalize()
-        };
-        let t2 = n.cross(&t1);
+        let (t1, t2, n) = tangents(n);
         let centre = apex + n * h;
         let rim = |k: usize, m: usize| {
             let a = std::f64::consts::TAU * k as f64 / m as f64;
@@ -484,12 +488,7 @@ impl RerunRecorder {
                     .map(|q| (q - c).norm())
                     .fold(0.0_f64, f64::max)
                     + r;
-                let t1 = if n.x.abs() < 0.9 {
-                    Vector3::x().cross(&n).normalize()
-                } else {
-                    Vector3::y().cross(&n).normalize()
-                };
-                let t2 = n.cross(&t1);
+                let (t1, t2, _) = tangents(&n);
                 let corners: Vec<[f32; 3]> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
                     .iter()
                     .map(|(a, b)| f32x3(&(centre + (t1 * *a + t2 * *b) * half)))
@@ -569,15 +568,7 @@ impl RerunRecorder {
             _ => TextLogLevel::INFO,
         };
         self.log("log/footholds", &TextLog::new(text).with_level(level));
-        let stance = matches!(
-            record.decision,
-            FootholdDecision::Accepted
-                | FootholdDecision::AcceptedLowMargin
-                | FootholdDecision::Reused
-                | FootholdDecision::Fixed
-                | FootholdDecision::Returned
-        );
-        if stance {
+        if record.decision.is_stance() {
             self.stance_on[record.leg.index()] = Some((k, p));
         }
     }

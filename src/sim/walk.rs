@@ -220,14 +220,7 @@ impl WalkFoothold {
     /// Whether the foot stands on this foothold (accepted, reused, fallback, fixed, or
     /// returned to before a detour).
     pub fn is_stance(&self) -> bool {
-        matches!(
-            self.decision,
-            FootholdDecision::Accepted
-                | FootholdDecision::Reused
-                | FootholdDecision::AcceptedLowMargin
-                | FootholdDecision::Fixed
-                | FootholdDecision::Returned
-        )
+        self.decision.is_stance()
     }
 }
 

@@ -57,6 +57,8 @@ fn judge(c: &mut Criterion) {
         slides: 8,
         time_used_s: 2.5,
         failure: None,
+        centre_contact_W: None,
+        position_noise_m: 1.5e-3,
     };
     let Ok(ground) = FrictionCone::new(Vector3::z(), 0.7, 0.02) else {
         panic!("cone");

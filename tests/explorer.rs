@@ -17,6 +17,8 @@ struct Ground {
     normal_left: Unit<Vector3<f64>>,
     normal_right: Unit<Vector3<f64>>,
     mu: f64,
+    /// Height of a step up on the side `x + y > 5 mm` (a diagonal tile boundary), m.
+    step_m: f64,
 }
 
 impl Ground {
@@ -30,7 +32,8 @@ impl Ground {
     /// Signed height of `p` above the ground (along the local normal); both planes pass
     /// through the origin.
     fn height(&self, p: &Vector3<f64>) -> f64 {
-        self.normal_at(p).dot(p)
+        let step = if p.x + p.y > 0.005 { self.step_m } else { 0.0 };
+        self.normal_at(p).dot(p) - step
     }
 }
 
@@ -132,6 +135,7 @@ fn explorer_recovers_normal_and_a_conservative_mu() {
             normal_left: n,
             normal_right: n,
             mu,
+            step_m: 0.0,
         };
         for friction in [FrictionStrategy::bisection(), FrictionStrategy::paper()] {
             let ex = run(
@@ -181,6 +185,7 @@ fn bisection_is_faster_than_the_paper_schedule() {
         normal_left: n,
         normal_right: n,
         mu: 0.6,
+        step_m: 0.0,
     };
     let b = run(
         settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
@@ -202,6 +207,7 @@ fn an_edge_is_reported_non_planar_without_slides() {
         normal_left: Vector3::z_axis(),
         normal_right: slope_normal(0.4, 0.0),
         mu: 0.6,
+        step_m: 0.0,
     };
     let ex = run(
         settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
@@ -219,12 +225,80 @@ fn an_edge_is_reported_non_planar_without_slides() {
 }
 
 #[test]
+fn a_step_inside_the_pattern_is_found_by_the_centre_touch() {
+    // A 1 cm step along the diagonal: the ring's two touches at 0 and 90 degrees are high,
+    // the two at 180 and 270 low, and a tilted plane fits all four exactly. The centre,
+    // where the foot would stand, lies on the low side, 5 mm off that plane.
+    let ground = Ground {
+        normal_left: Vector3::z_axis(),
+        normal_right: Vector3::z_axis(),
+        mu: 0.6,
+        step_m: 0.01,
+    };
+    let mut s = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
+    // The ring alone: its four touches, no more (more touches in between would see it).
+    s.pattern.max_touches = 4;
+    s.pattern.centre_touch = false;
+    let ring_only = run(s, &ground, Vector3::zeros());
+    // Without the centre touch the blended surface passes as a plane (the case it fixes).
+    assert!(
+        ring_only.estimate().classification.is_planar(),
+        "{:?}",
+        ring_only.estimate().classification
+    );
+    s.pattern.centre_touch = true;
+    let ex = run(s, &ground, Vector3::zeros());
+    let e = ex.estimate();
+    assert!(
+        matches!(e.classification, Classification::NonPlanar { .. }),
+        "{:?}",
+        e.classification
+    );
+    assert_eq!(e.slides, 0);
+    assert!(e.cone().is_err());
+    // The centre touch approaches along the ring's (tilted) normal, so it lands a few
+    // millimetres from the centre.
+    let c = e.centre_contact_W.expect("the centre touch was made");
+    assert!(c.xy().norm() < 0.01, "{c}");
+}
+
+#[test]
+fn slides_start_from_the_centre_touch_and_the_foot_stands_there() {
+    let ground = Ground {
+        normal_left: Vector3::z_axis(),
+        normal_right: Vector3::z_axis(),
+        mu: 0.5,
+        step_m: 0.0,
+    };
+    let p_star = Vector3::new(0.3, -0.2, 0.0);
+    let mut max_off: f64 = 0.0;
+    let ex = run_observed(
+        settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
+        &ground,
+        p_star,
+        &mut |ex, cmd| {
+            if matches!(ex.phase(), ExplorerPhase::Sliding | ExplorerPhase::Settling) {
+                max_off = max_off.max((cmd.position_W - p_star).xy().norm());
+            }
+        },
+    );
+    let e = ex.estimate();
+    assert!(e.slides > 0 && e.mu <= 0.5, "{e:?}");
+    let stand = e.stand_point().unwrap();
+    assert!((stand - p_star).xy().norm() < 1e-9, "{stand}");
+    // The slides stay within a slide length (plus the anchor's drift) of the centre.
+    let s = ExplorerSettings::default().slide;
+    assert!(max_off <= 2.0 * s.length_m, "{max_off}");
+}
+
+#[test]
 fn a_missing_ground_is_reported() {
     // The ground is 0.5 m below the planned foothold: no touch within max_depth.
     let ground = Ground {
         normal_left: Vector3::z_axis(),
         normal_right: Vector3::z_axis(),
         mu: 0.6,
+        step_m: 0.0,
     };
     let ex = run(
         settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
@@ -313,6 +387,7 @@ fn slide_force_keeps_the_ratio_under_the_cap() {
         normal_left: n,
         normal_right: n,
         mu: 0.9,
+        step_m: 0.0,
     };
     let mut checked = 0;
     let mut was_sliding = false;
@@ -390,6 +465,7 @@ fn moves_between_touches_clear_an_unseen_slope() {
             normal_left: n,
             normal_right: n,
             mu: 0.8,
+            step_m: 0.0,
         };
         let mut s = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
         let lowest = lowest_transfer_command(s, &ground);

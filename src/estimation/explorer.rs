@@ -11,10 +11,12 @@ use serde::{Deserialize, Serialize};
 
 use super::cone::FrictionCone;
 use super::error::{EstimationError, Result, finite, finite_vec, in_range, positive};
-use super::friction::{FrictionEstimator, FrictionStrategy};
+use super::friction::{FrictionEstimator, FrictionStrategy, SlideLikelihood};
 use super::normal::NormalCriterion;
 use super::plane::{Classification, PlaneFitSettings, fit_plane};
-use super::touch::{ContactDetector, ContactDetectorSettings, MAX_TOUCHES, TouchPattern};
+use super::touch::{
+    ContactDetector, ContactDetectorSettings, MAX_CONTACT_WINDOW, MAX_TOUCHES, TouchPattern,
+};
 
 /// Settings of the sliding probes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -32,12 +34,27 @@ pub struct SlideSettings {
     pub max_normal_force_n: f64,
     /// Normal force held while settling between slides, N. Default 20.
     pub preload_n: f64,
-    /// Time to settle (press with the preload) before each slide, s. Default 0.025.
+    /// Time to settle (press with the preload) before each slide, s: its second half,
+    /// with the foot still, gives the slide's start position. Default 0.04.
     pub settle_s: f64,
-    /// A slide is "stuck" (`z = 1`) when the mean tangential velocity mismatch over its
-    /// second half is at least this fraction of the commanded speed (the foot moved at
-    /// under a quarter of it). Default 0.75.
-    pub mismatch_fraction: f64,
+    /// Smallest displacement along the slide that reads as a slip, m: what a stuck foot
+    /// may give (contact and sole compliance) without sliding. Default 0.5e-3.
+    pub slip_displacement_m: f64,
+    /// The slip threshold in standard deviations of the measured displacement's noise
+    /// (when that is larger than `slip_displacement_m`): 3 calls a still foot slipped in
+    /// 0.13 % of slides. Default 3.
+    pub slip_noise_z: f64,
+    /// The foot's effective mass along a slide, kg, used to turn the slip threshold into
+    /// the creep fraction of the friction likelihood when the driver does not set it per
+    /// slide ([`Explorer::set_slide_effective_mass`]). Default 1.5.
+    pub effective_mass_kg: f64,
+    /// A slide is lengthened in time (the same length at a lower speed) until the excess
+    /// of the ratio over `mu*` that it cannot tell from a stick (its creep fraction, from
+    /// the measured noise, the threshold and the creep model) is at most this, or it
+    /// reaches `max_duration_factor` times `length_m / speed_mps`. Default 0.01.
+    pub max_creep_fraction: f64,
+    /// The longest slide, as a multiple of `length_m / speed_mps`, in [1, 20]. Default 4.
+    pub max_duration_factor: f64,
 }
 
 impl Default for SlideSettings {
@@ -49,8 +66,12 @@ impl Default for SlideSettings {
             damping_nspm: 150.0,
             max_normal_force_n: 80.0,
             preload_n: 20.0,
-            settle_s: 0.025,
-            mismatch_fraction: 0.75,
+            settle_s: 0.04,
+            slip_displacement_m: 0.5e-3,
+            slip_noise_z: 3.0,
+            effective_mass_kg: 1.5,
+            max_creep_fraction: 0.01,
+            max_duration_factor: 4.0,
         }
     }
 }
@@ -74,18 +95,100 @@ impl SlideSettings {
             "[0, max_normal_force_n]",
         )?;
         in_range("settle_s", self.settle_s, 0.0, 10.0, "[0, 10]")?;
+        positive("slip_displacement_m", self.slip_displacement_m)?;
+        in_range("slip_noise_z", self.slip_noise_z, 0.0, 10.0, "[0, 10]")?;
         in_range(
-            "mismatch_fraction",
-            self.mismatch_fraction,
+            "effective_mass_kg",
+            self.effective_mass_kg,
+            1e-4,
+            1e4,
+            "(0, 1e4] kg",
+        )?;
+        in_range(
+            "max_creep_fraction",
+            self.max_creep_fraction,
             1e-6,
+            0.5,
+            "(0, 0.5]",
+        )?;
+        in_range(
+            "max_duration_factor",
+            self.max_duration_factor,
             1.0,
-            "(0, 1]",
+            20.0,
+            "[1, 20]",
         )?;
         Ok(())
     }
 
     fn duration(&self) -> f64 {
         self.length_m / self.speed_mps
+    }
+
+    /// The creep model of a slide: a foot of effective mass `mass_kg` pushed with the
+    /// impedance law `f = K (v t − x) + D (v − ẋ)` (speed `v = length_m / duration_s`),
+    /// its normal force `f / ratio` capped at `normal_cap_n` (the tangential force then
+    /// `ratio × cap`), on ground of `mu* = (1 − excess) ratio`: the net force is
+    /// `excess × f`, so `m ẍ = excess f`. Integrated over 200 steps from rest. Returns the
+    /// mean displacement over the judging window (the slide's last quarter) and the final
+    /// one, m. Valid for a foot that stays on its path (small excess), which is where the
+    /// slip threshold lies.
+    pub fn creep_displacement(
+        &self,
+        duration_s: f64,
+        ratio: f64,
+        normal_cap_n: f64,
+        mass_kg: f64,
+        excess: f64,
+    ) -> (f64, f64) {
+        const STEPS: usize = 200;
+        let v = self.length_m / duration_s;
+        let dt = duration_s / STEPS as f64;
+        let f_max = normal_cap_n * ratio;
+        let (mut x, mut xd) = (0.0_f64, 0.0_f64);
+        let (mut sum, mut n) = (0.0, 0);
+        for k in 0..STEPS {
+            let t = k as f64 * dt;
+            let f =
+                (self.stiffness_npm * (v * t - x) + self.damping_nspm * (v - xd)).clamp(0.0, f_max);
+            xd += excess.max(0.0) * f / mass_kg * dt;
+            x += xd * dt;
+            if t + dt >= 0.75 * duration_s {
+                sum += x;
+                n += 1;
+            }
+        }
+        (sum / n.max(1) as f64, x)
+    }
+
+    /// The smallest excess whose window displacement reaches `threshold_m` (bisection on
+    /// [0, 0.5]; 0.5 when even that stays below), and the slope there, m per unit excess.
+    fn creep_edge(
+        &self,
+        duration_s: f64,
+        ratio: f64,
+        normal_cap_n: f64,
+        mass_kg: f64,
+        threshold_m: f64,
+    ) -> (f64, f64) {
+        let w = |e: f64| {
+            self.creep_displacement(duration_s, ratio, normal_cap_n, mass_kg, e)
+                .0
+        };
+        let (mut lo, mut hi) = (0.0, 0.5);
+        if w(hi) < threshold_m {
+            return (0.5, (w(0.5) - w(0.45)) / 0.05);
+        }
+        for _ in 0..14 {
+            let mid = 0.5 * (lo + hi);
+            if w(mid) < threshold_m {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let d = 1e-3;
+        (hi, (w(hi + d) - w(hi)) / d)
     }
 }
 
@@ -196,8 +299,8 @@ pub struct FootMeasurement {
     pub position_W: Vector3<f64>,
     /// Foot velocity, m/s.
     pub velocity_W: Vector3<f64>,
-    /// Estimated ground reaction force on the foot, N (from the impedance error or the
-    /// joint-torque residual; no foot sensor).
+    /// Estimated ground reaction force on the foot, N (for example from a momentum
+    /// observer on the leg's dynamics, `wbc::LegForceObserver`; no foot sensor needed).
     pub force_W: Vector3<f64>,
 }
 
@@ -231,8 +334,24 @@ pub struct SlideOutcome {
     pub ratio: f64,
     /// Whether the foot stuck (`z = 1`).
     pub stuck: bool,
-    /// Mean tangential velocity mismatch over the slide's second half, m/s.
-    pub mean_mismatch_mps: f64,
+    /// The foot's measured displacement along the slide direction, m: the mean position
+    /// over the slide's last quarter minus the mean over the settling's second half.
+    pub displacement_m: f64,
+    /// The displacement above which the slide read as a slip, m.
+    pub threshold_m: f64,
+    /// The displacement's noise, m (standard deviation, from the measured position noise).
+    pub noise_m: f64,
+    /// The relative excess of the ratio over `mu*` below which this slide could not read
+    /// as a slip (the likelihood's creep fraction `c`, with the edge at an excess
+    /// `1 − mu*/ratio = c / (1 + c)`), from the threshold, the foot's effective mass and
+    /// the commanded force profile ([`SlideSettings::creep_displacement`]).
+    pub creep_fraction: f64,
+    /// How long the slide lasted, s.
+    pub duration_s: f64,
+    /// The foot's effective mass along it, kg.
+    pub effective_mass_kg: f64,
+    /// The normal-force cap in force, N.
+    pub normal_force_cap_n: f64,
 }
 
 /// Why an exploration ended without a usable estimate of the whole foothold.
@@ -273,6 +392,12 @@ pub struct FootholdEstimate {
     pub time_used_s: f64,
     /// Why the exploration failed, if it did.
     pub failure: Option<ExplorationFailure>,
+    /// The touch at the pattern's centre (where the slides started and where the foot
+    /// should stand), world frame, m; `None` when none was made.
+    pub centre_contact_W: Option<Vector3<f64>>,
+    /// The per-sample foot position noise measured over the exploration's still windows,
+    /// m (see [`Explorer::position_noise_m`]).
+    pub position_noise_m: f64,
 }
 
 impl FootholdEstimate {
@@ -287,6 +412,13 @@ impl FootholdEstimate {
         (self.touches > 0).then(|| {
             self.contacts().iter().fold(Vector3::zeros(), |a, c| a + c) / self.touches as f64
         })
+    }
+
+    /// Where the foot should stand on this foothold, world, m: the centre touch when one
+    /// was made (the slides started there), otherwise the centre of the contacts; `None`
+    /// before the first touch.
+    pub fn stand_point(&self) -> Option<Vector3<f64>> {
+        self.centre_contact_W.or_else(|| self.contact_centre())
     }
 
     /// The friction cone of this foothold (normal, `mu`, angle-error bound).
@@ -328,6 +460,57 @@ impl Segment {
     }
 }
 
+/// A slide under way (see [`Phase::Slide`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SlideState {
+    anchor_W: Vector3<f64>,
+    start_W: Vector3<f64>,
+    start_samples: u32,
+    dir_W: Vector3<f64>,
+    t0: f64,
+    duration_s: f64,
+    end: Window,
+}
+
+/// Sums of positions (relative to a reference) over a window of samples.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Window {
+    n: u32,
+    sum: Vector3<f64>,
+    sum_sq: f64,
+}
+
+impl Window {
+    fn add(&mut self, d: Vector3<f64>) {
+        self.n += 1;
+        self.sum += d;
+        self.sum_sq += d.norm_squared();
+    }
+
+    fn mean(&self) -> Vector3<f64> {
+        if self.n == 0 {
+            Vector3::zeros()
+        } else {
+            self.sum / self.n as f64
+        }
+    }
+
+    /// Sum of squared deviations from the mean, m², and its degrees of freedom.
+    fn scatter(&self) -> (f64, f64) {
+        if self.n < 2 {
+            return (0.0, 0.0);
+        }
+        let n = self.n as f64;
+        (
+            (self.sum_sq - n * self.mean().norm_squared()).max(0.0),
+            3.0 * (n - 1.0),
+        )
+    }
+}
+
+/// Degrees of freedom the noise prior is worth: one 8-sample debounce window's (3 axes).
+const NOISE_PRIOR_DOF: f64 = 21.0;
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     Idle,
@@ -344,18 +527,24 @@ enum Phase {
         t0: f64,
         fast_m: f64,
     },
-    /// Press with the preload before a slide.
+    /// Press with the preload before a slide; the second half's positions are summed
+    /// (relative to `anchor_W`) for the slide's start position and the noise.
     Settle {
         anchor_W: Vector3<f64>,
         t0: f64,
+        still: Window,
     },
-    /// Slide along `dir_W` with ratio `mu_k`.
+    /// Slide along `dir_W` with ratio `mu_k` from `start_W` (the settled mean position);
+    /// the last quarter's positions are summed in `end`, the model's displacement shape
+    /// over the same samples in `shape_sum_m`.
     Slide {
         anchor_W: Vector3<f64>,
+        start_W: Vector3<f64>,
+        start_samples: u32,
         dir_W: Vector3<f64>,
         t0: f64,
-        mismatch_sum: f64,
-        samples: u32,
+        duration_s: f64,
+        end: Window,
     },
     Done,
 }
@@ -428,6 +617,25 @@ pub struct Explorer {
     max_normal_force_n: f64,
     last_slide: Option<SlideOutcome>,
     settle_held: bool,
+    /// Pooled scatter of the foot positions over still windows (touch debounces, settling),
+    /// m², and its degrees of freedom: the measured position noise.
+    noise_ss_m2: f64,
+    noise_dof: f64,
+    /// The effective mass for the coming slide, kg.
+    slide_mass_kg: f64,
+    /// The last interval between measurements, s (the control period).
+    tick_s: f64,
+    /// The shortest contact window of this exploration's touches, samples.
+    min_window: u32,
+    /// Where the centre touch is: not yet asked for, under way, made.
+    centre: CentreTouch,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum CentreTouch {
+    NotYet,
+    Approaching,
+    Made,
 }
 
 impl Explorer {
@@ -453,6 +661,12 @@ impl Explorer {
             max_normal_force_n: settings.slide.max_normal_force_n,
             last_slide: None,
             settle_held: false,
+            noise_ss_m2: 0.0,
+            noise_dof: 0.0,
+            slide_mass_kg: settings.slide.effective_mass_kg,
+            tick_s: 0.0025,
+            min_window: settings.detector.debounce_samples,
+            centre: CentreTouch::NotYet,
         })
     }
 
@@ -509,6 +723,58 @@ impl Explorer {
         Ok(())
     }
 
+    /// Sets the foot's effective mass along the coming slides, kg (for example
+    /// `1 / (dᵀ J M⁻¹ Jᵀ d)` from the leg's mass matrix): it turns the slip threshold into
+    /// the slide's creep fraction. [`Explorer::start`] restores
+    /// [`SlideSettings::effective_mass_kg`].
+    ///
+    /// # Errors
+    /// [`EstimationError::OutOfRange`] or [`EstimationError::NonFinite`] for a mass
+    /// outside (0, 1e4] kg (state unchanged).
+    pub fn set_slide_effective_mass(&mut self, mass_kg: f64) -> Result<()> {
+        in_range("slide effective mass", mass_kg, 1e-4, 1e4, "(0, 1e4] kg")?;
+        self.slide_mass_kg = mass_kg;
+        Ok(())
+    }
+
+    /// The per-sample foot position noise, m (standard deviation per axis): the pooled
+    /// scatter of the positions over the windows in which the foot stood still (the
+    /// touches' debounce windows, the settling before each slide), with a prior of
+    /// [`PlaneFitSettings::contact_noise_sigma_m`] `× √debounce_samples` worth one
+    /// debounce window.
+    pub fn position_noise_m(&self) -> f64 {
+        let n = self.settings.detector.debounce_samples as f64;
+        let s0 = self.settings.plane.contact_noise_sigma_m * n.sqrt();
+        ((NOISE_PRIOR_DOF * s0 * s0 + self.noise_ss_m2) / (NOISE_PRIOR_DOF + self.noise_dof)).sqrt()
+    }
+
+    /// The plane fit's settings with the contact noise measured so far: the per-sample
+    /// noise over the contact window's mean, at least the configured contact noise.
+    fn plane_settings(&self) -> PlaneFitSettings {
+        let n = self.min_window.min(self.detector.window()) as f64;
+        // Never below the configured contact noise: it also covers what is not sensor
+        // noise (the foot's roll and scrape on a slope), which still windows do not show.
+        PlaneFitSettings {
+            contact_noise_sigma_m: (self.position_noise_m() / n.sqrt())
+                .max(self.settings.plane.contact_noise_sigma_m),
+            ..self.settings.plane
+        }
+    }
+
+    /// Samples to average a contact over: enough for the measured per-sample noise to
+    /// give the contact noise [`PlaneFitSettings::contact_noise_sigma_m`],
+    /// `(sigma_p / sigma_c)²`, at least the debounce and at most 64.
+    fn contact_window(&self) -> u32 {
+        let debounce = self.settings.detector.debounce_samples;
+        let r = self.position_noise_m() / self.settings.plane.contact_noise_sigma_m;
+        ((r * r).ceil() as u32).clamp(debounce, MAX_CONTACT_WINDOW.max(debounce))
+    }
+
+    fn add_noise(&mut self, ss_m2: f64, dof: f64) {
+        self.noise_ss_m2 += ss_m2;
+        self.noise_dof += dof;
+    }
+
     /// Starts exploring around the planned foothold `p_star_W` (world, m) from the foot's
     /// current position `foot_W` at `time_s`, with an outward normal guess `normal_guess_W`
     /// (e.g. world up). Any previous exploration is discarded.
@@ -535,6 +801,7 @@ impl Explorer {
         finite("start time", time_s)?;
         self.friction.reset();
         self.detector.reset();
+        self.detector.set_baseline(0.0);
         self.p_star_W = p_star_W;
         self.normal_guess_W = Unit::new_normalize(normal_guess_W);
         self.report = empty_report();
@@ -545,6 +812,11 @@ impl Explorer {
         self.max_normal_force_n = self.settings.slide.max_normal_force_n;
         self.settle_held = false;
         self.last_slide = None;
+        self.noise_ss_m2 = 0.0;
+        self.noise_dof = 0.0;
+        self.slide_mass_kg = self.settings.slide.effective_mass_kg;
+        self.centre = CentreTouch::NotYet;
+        self.min_window = u32::MAX;
         let angle = self.settings.pattern.initial_angle(0);
         self.begin_transfer(foot_W, angle, time_s);
         Ok(())
@@ -573,6 +845,9 @@ impl Explorer {
                 previous_s: self.last_time_s,
             });
         }
+        if self.last_time_s.is_finite() {
+            self.tick_s = m.time_s - self.last_time_s;
+        }
         self.last_time_s = m.time_s;
         let t = m.time_s;
         let n = self.normal_guess_W.into_inner();
@@ -595,6 +870,12 @@ impl Explorer {
                         fast_m,
                     };
                     self.detector.reset();
+                    self.detector.set_baseline(m.force_W.dot(&n));
+                    let window = self.contact_window();
+                    self.detector.set_window(window);
+                    self.detector
+                        .set_target_sigma(self.settings.plane.contact_noise_sigma_m);
+                    self.min_window = self.min_window.min(window);
                 }
                 Ok(impedance(p, v))
             }
@@ -631,64 +912,110 @@ impl Explorer {
                 }
                 Ok(impedance(start_W - n * depth, -n * speed))
             }
-            Phase::Settle { anchor_W, t0 } => {
-                if !self.settle_held && t - t0 >= self.settings.slide.settle_s {
+            Phase::Settle {
+                anchor_W,
+                t0,
+                mut still,
+            } => {
+                let s = self.settings.slide;
+                if t - t0 >= 0.5 * s.settle_s {
+                    still.add(m.position_W - anchor_W);
+                }
+                if !self.settle_held && t - t0 >= s.settle_s && still.n > 0 {
+                    let (ss, dof) = still.scatter();
+                    self.add_noise(ss, dof);
                     let dir = self.slide_direction();
+                    let duration_s = self.plan_slide(still.n);
                     self.phase = Phase::Slide {
                         anchor_W: m.position_W,
+                        start_W: anchor_W + still.mean(),
+                        start_samples: still.n,
                         dir_W: dir,
                         t0: t,
-                        mismatch_sum: 0.0,
-                        samples: 0,
+                        duration_s,
+                        end: Window::default(),
+                    };
+                } else {
+                    self.phase = Phase::Settle {
+                        anchor_W,
+                        t0,
+                        still,
                     };
                 }
                 Ok(FootCommand {
                     position_W: anchor_W,
                     velocity_W: Vector3::zeros(),
-                    force_W: -n * self.settings.slide.preload_n,
+                    force_W: -n * s.preload_n,
                     tracking: Tracking::ForceOnly,
                 })
             }
             Phase::Slide {
                 anchor_W,
+                start_W,
+                start_samples,
                 dir_W,
                 t0,
-                mismatch_sum,
-                samples,
-            } => self.slide_step(m, anchor_W, dir_W, t0, mismatch_sum, samples),
+                duration_s,
+                end,
+            } => self.slide_step(
+                m,
+                SlideState {
+                    anchor_W,
+                    start_W,
+                    start_samples,
+                    dir_W,
+                    t0,
+                    duration_s,
+                    end,
+                },
+            ),
         }
     }
 
-    fn slide_step(
-        &mut self,
-        m: &FootMeasurement,
-        anchor_W: Vector3<f64>,
-        dir_W: Vector3<f64>,
-        t0: f64,
-        mut mismatch_sum: f64,
-        mut samples: u32,
-    ) -> Result<FootCommand> {
+    fn slide_step(&mut self, m: &FootMeasurement, mut st: SlideState) -> Result<FootCommand> {
         let s = self.settings.slide;
         let n = self.normal_guess_W.into_inner();
         let t = m.time_s;
-        let tau = (t - t0).min(s.duration());
-        let p_des = anchor_W + dir_W * (s.speed_mps * tau);
-        let v_des = dir_W * s.speed_mps;
+        let duration = st.duration_s;
+        let speed = s.length_m / duration;
+        let tau = (t - st.t0).min(duration);
+        let p_des = st.anchor_W + st.dir_W * (speed * tau);
+        let v_des = st.dir_W * speed;
         let project = |x: Vector3<f64>| x - n * n.dot(&x);
-        // Slip is judged on the second half of the slide.
-        if t - t0 >= 0.5 * s.duration() {
-            mismatch_sum += project(v_des - m.velocity_W).norm();
-            samples += 1;
+        let mu_k = self.friction.next_ratio();
+        // Slip is judged from the displacement over the slide's last quarter.
+        if t - st.t0 >= 0.75 * duration {
+            st.end.add(m.position_W - st.start_W);
         }
-        if t - t0 >= s.duration() && samples > 0 {
-            let mean_mismatch = mismatch_sum / samples as f64;
-            let stuck = mean_mismatch >= s.mismatch_fraction * s.speed_mps;
-            let ratio = self.friction.next_ratio();
-            self.friction.observe(stuck)?;
+        if t - st.t0 >= duration && st.end.n > 0 {
+            let displacement = st.dir_W.dot(&st.end.mean());
+            let (noise, threshold) = self.slip_threshold(st.start_samples, st.end.n);
+            let stuck = displacement < threshold;
+            let (eps_c, slope) = s.creep_edge(
+                duration,
+                mu_k,
+                self.max_normal_force_n,
+                self.slide_mass_kg,
+                threshold,
+            );
+            let eps_sigma = if slope > 0.0 { noise / slope } else { 0.5 };
+            let creep_fraction = eps_c / (1.0 - eps_c);
+            let likelihood = SlideLikelihood {
+                creep_fraction,
+                extra_sigma: (eps_sigma / (1.0 - eps_c)).min(1.0),
+            };
+            let ratio = mu_k;
+            self.friction.observe_slide(stuck, Some(likelihood))?;
             self.last_slide = Some(SlideOutcome {
                 ratio,
                 stuck,
-                mean_mismatch_mps: mean_mismatch,
+                displacement_m: displacement,
+                threshold_m: threshold,
+                noise_m: noise,
+                creep_fraction,
+                duration_s: duration,
+                effective_mass_kg: self.slide_mass_kg,
+                normal_force_cap_n: self.max_normal_force_n,
             });
             self.report.slides = self.friction.slides();
             self.slide_sign = -self.slide_sign;
@@ -699,6 +1026,7 @@ impl Explorer {
             self.phase = Phase::Settle {
                 anchor_W: m.position_W,
                 t0: t,
+                still: Window::default(),
             };
             return Ok(FootCommand {
                 position_W: m.position_W,
@@ -707,19 +1035,27 @@ impl Explorer {
                 tracking: Tracking::ForceOnly,
             });
         }
+        let anchor_W = st.anchor_W;
         self.phase = Phase::Slide {
             anchor_W,
-            dir_W,
-            t0,
-            mismatch_sum,
-            samples,
+            start_W: st.start_W,
+            start_samples: st.start_samples,
+            dir_W: st.dir_W,
+            t0: st.t0,
+            duration_s: st.duration_s,
+            end: st.end,
         };
-        let mu_k = self.friction.next_ratio();
-        // f_t = (I - n nᵀ)[K p~ + D ṗ~]; the normal part presses with ||f_t|| / mu_k.
-        let mut f_t = project(
+        // f_t = d dᵀ [K p~ + D ṗ~]: the impedance force along the slide direction only (a
+        // foot that does not move reads no force across it), never pulling back; the normal
+        // part presses with ||f_t|| / mu_k. Taken in full, the part across `d` would be
+        // the position and velocity noise alone: it adds to ||f_t|| and so to the normal
+        // force without pushing along `d`, and the ratio along the slide falls below mu_k
+        // by about (1 - cos θ), θ the noise's angle (4 % at three times the default noise).
+        let along = st.dir_W.dot(&project(
             s.stiffness_npm * (p_des - m.position_W) + s.damping_nspm * v_des
                 - s.damping_nspm * m.velocity_W,
-        );
+        ));
+        let mut f_t = st.dir_W * along.max(0.0);
         let mut f_n = f_t.norm() / mu_k;
         if f_n > self.max_normal_force_n {
             // Cap the normal force and scale the tangential one: the ratio stays mu_k.
@@ -734,32 +1070,88 @@ impl Explorer {
         })
     }
 
-    /// The next slide's direction: along the in-plane principal axis of the touches,
-    /// alternating sign, so the foot stays over the touched patch.
-    fn slide_direction(&self) -> Vector3<f64> {
+    /// The displacement noise (m) and the slip threshold (m) of a slide whose start is
+    /// the mean of `start_samples` positions and whose end that of `end_samples`:
+    /// `noise = sigma_p √(1/n_start + 1/n_end)` with the measured per-sample noise, and
+    /// `threshold = max(slip_displacement_m, slip_noise_z × noise)`.
+    fn slip_threshold(&self, start_samples: u32, end_samples: u32) -> (f64, f64) {
+        let s = self.settings.slide;
+        let noise = self.position_noise_m()
+            * (1.0 / start_samples.max(1) as f64 + 1.0 / end_samples.max(1) as f64).sqrt();
+        (noise, s.slip_displacement_m.max(s.slip_noise_z * noise))
+    }
+
+    /// The coming slide's duration, s: the shortest of `length_m / speed_mps` times 1,
+    /// 1.5, 2, 3, 4, 6, 8, 12, 16, 20 (up to `max_duration_factor`) whose creep fraction is
+    /// at most `max_creep_fraction` with the measured noise (the longest allowed when none
+    /// is).
+    fn plan_slide(&self, start_samples: u32) -> f64 {
+        let s = self.settings.slide;
+        let base = s.duration();
+        let mu_k = self.friction.next_ratio();
+        let tick = self.tick_s.max(1e-5);
+        let mut chosen = base * s.max_duration_factor;
+        for f in [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 20.0] {
+            if f > s.max_duration_factor {
+                break;
+            }
+            let duration = base * f;
+            let end_samples = ((0.25 * duration / tick).floor() as u32).max(1);
+            let (_, threshold) = self.slip_threshold(start_samples, end_samples);
+            let (eps_c, _) = s.creep_edge(
+                duration,
+                mu_k,
+                self.max_normal_force_n,
+                self.slide_mass_kg,
+                threshold,
+            );
+            if eps_c <= s.max_creep_fraction {
+                chosen = duration;
+                break;
+            }
+        }
+        chosen
+    }
+
+    /// The outward normal the foot approaches along (world frame, unit): the fit so far,
+    /// or the guess given to [`Explorer::start`].
+    pub fn normal_guess(&self) -> Vector3<f64> {
+        self.normal_guess_W.into_inner()
+    }
+
+    /// The next slide's direction, world frame (unit): along the in-plane principal axis
+    /// of the touches, alternating sign, so the foot stays over the touched patch.
+    pub fn slide_direction(&self) -> Vector3<f64> {
         self.slide_axis_W.into_inner() * self.slide_sign
     }
 
     fn on_contact(&mut self, c: Vector3<f64>, t: f64) -> FootCommand {
+        let scatter = self.detector.last_scatter();
+        self.add_noise(scatter.sum_sq_m2, scatter.dof);
         let k = self.report.touches;
         self.report.contacts_W[k] = c;
         self.report.touches = k + 1;
         let pattern = self.settings.pattern;
         let touches = self.report.touches;
+        if self.centre == CentreTouch::Approaching {
+            self.centre = CentreTouch::Made;
+            self.report.centre_contact_W = Some(c);
+        }
         if touches < pattern.initial_touches {
             let angle = pattern.initial_angle(touches);
             self.begin_transfer(c, angle, t);
             return hold(c);
         }
         let contacts = &self.report.contacts_W[..touches];
-        match fit_plane(contacts, &Vector3::z(), &self.settings.plane) {
+        let plane = self.plane_settings();
+        match fit_plane(contacts, &Vector3::z(), &plane) {
             Ok(fit) => {
                 self.report.classification = fit.classification;
                 self.report.normal_W = fit.normal_W;
                 let conf = self.settings.normal_criterion.evaluate(
                     &fit,
                     contacts,
-                    self.settings.plane.contact_noise_sigma_m,
+                    plane.contact_noise_sigma_m,
                 );
                 if let Ok(conf) = conf {
                     self.report.normal_probability = conf.probability;
@@ -771,9 +1163,22 @@ impl Explorer {
                     return hold(c);
                 }
                 self.normal_guess_W = fit.normal_W;
-                if self.report.normal_converged || touches >= pattern.max_touches {
+                let ring_done = self.report.normal_converged
+                    || touches >= pattern.max_touches
+                    || self.centre == CentreTouch::Made;
+                if ring_done {
                     self.slide_axis_W = fit.in_plane_axes_W[0];
-                    self.phase = Phase::Settle { anchor_W: c, t0: t };
+                    if pattern.centre_touch && self.centre == CentreTouch::NotYet {
+                        // Touch where the foot will stand, then fit again with it.
+                        self.centre = CentreTouch::Approaching;
+                        self.begin_transfer(c, 0.0, t);
+                        return hold(c);
+                    }
+                    self.phase = Phase::Settle {
+                        anchor_W: c,
+                        t0: t,
+                        still: Window::default(),
+                    };
                     return hold(c);
                 }
             }
@@ -810,7 +1215,11 @@ impl Explorer {
             t0: t,
             duration: (motion.retract_m / motion.transfer_speed_mps).max(motion.min_transfer_s),
         };
-        let mut target = self.settings.pattern.target(&self.p_star_W, angle);
+        let mut target = if self.centre == CentreTouch::Approaching {
+            self.settings.pattern.centre_target(&self.p_star_W)
+        } else {
+            self.settings.pattern.target(&self.p_star_W, angle)
+        };
         // Horizontal distance from what is known of the ground (p* before the first
         // touch, then the contacts' centroid) while no plane is known; 0 once one is.
         let mut unknown_run = (target.xy() - self.p_star_W.xy()).norm();
@@ -819,8 +1228,8 @@ impl Explorer {
             // approaches. The plane through the contacts once there are three (it needs no
             // criterion), before that the plane through their centroid normal to the guess.
             let contacts = &self.report.contacts_W[..k];
-            let (centroid, normal) = match fit_plane(contacts, &Vector3::z(), &self.settings.plane)
-            {
+            let plane = self.plane_settings();
+            let (centroid, normal) = match fit_plane(contacts, &Vector3::z(), &plane) {
                 Ok(fit) => {
                     unknown_run = 0.0;
                     (fit.centroid_W, fit.normal_W.into_inner())
@@ -861,6 +1270,7 @@ impl Explorer {
         }
         self.report.failure = failure;
         self.report.time_used_s = t - self.start_time_s;
+        self.report.position_noise_m = self.position_noise_m();
         self.phase = Phase::Done;
     }
 }
@@ -896,5 +1306,7 @@ fn empty_report() -> FootholdEstimate {
         slides: 0,
         time_used_s: 0.0,
         failure: None,
+        centre_contact_W: None,
+        position_noise_m: 0.0,
     }
 }

@@ -187,6 +187,32 @@ fn count(what: &'static str, n: u32) -> Result<()> {
     }
 }
 
+/// The slip detector's error model for one slide, in the Bisection likelihood
+/// `P(z = 1 | mu*) = p + (1 - 2p) Phi(((1 + c) mu*/m - 1) / sigma)` with
+/// `sigma² = ratio_sigma² + extra_sigma²`: a slide pushed less than the fraction `c` above
+/// `mu*` travels too little in its time to read as a slip, and the detector's own noise
+/// blurs that edge by `extra_sigma` (relative).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SlideLikelihood {
+    /// Relative excess `c` of the ratio over `mu*` below which the slide reads as stuck,
+    /// in [0, 1].
+    pub creep_fraction: f64,
+    /// Relative standard deviation of that edge from the detector's noise, in [0, 1].
+    pub extra_sigma: f64,
+}
+
+impl SlideLikelihood {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`EstimationError::OutOfRange`] or [`EstimationError::NonFinite`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        in_range("creep_fraction", self.creep_fraction, 0.0, 1.0, "[0, 1]")?;
+        in_range("extra_sigma", self.extra_sigma, 0.0, 1.0, "[0, 1]")?;
+        Ok(())
+    }
+}
+
 /// The outcome of a friction estimation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FrictionEstimate {
@@ -309,11 +335,31 @@ impl FrictionEstimator {
     }
 
     /// Records the outcome of a slide at ratio [`Self::next_ratio`]: `stuck = true` is the
-    /// paper's `z = 1` (no slip).
+    /// paper's `z = 1` (no slip). Bisection uses its settings' `creep_fraction` and
+    /// `ratio_sigma`; [`Self::observe_slide`] gives a slide its own.
     ///
     /// # Errors
     /// [`EstimationError::WrongPhase`] once the estimation has ended (state unchanged).
     pub fn observe(&mut self, stuck: bool) -> Result<()> {
+        self.observe_slide(stuck, None)
+    }
+
+    /// Records the outcome of a slide as [`Self::observe`], with the slip detector's own
+    /// error model for this slide (Bisection only; the paper's strategy counts outcomes).
+    /// `None` uses the settings'.
+    ///
+    /// # Errors
+    /// [`EstimationError::WrongPhase`] once the estimation has ended;
+    /// [`EstimationError::OutOfRange`] or [`EstimationError::NonFinite`] for a bad
+    /// likelihood (state unchanged in both cases).
+    pub fn observe_slide(
+        &mut self,
+        stuck: bool,
+        likelihood: Option<SlideLikelihood>,
+    ) -> Result<()> {
+        if let Some(l) = likelihood {
+            l.validate()?;
+        }
         if self.done {
             return Err(EstimationError::WrongPhase {
                 phase: "done",
@@ -340,7 +386,11 @@ impl FrictionEstimator {
                 )
             }
             Inner::Bisection(b) => {
-                b.update(b.probe, stuck);
+                let l = likelihood.unwrap_or(SlideLikelihood {
+                    creep_fraction: b.settings.creep_fraction,
+                    extra_sigma: 0.0,
+                });
+                b.update(b.probe, stuck, &l);
                 b.refresh();
                 let median = b.quantile(0.5);
                 let lower = b.quantile(1.0 - b.settings.confidence);
@@ -445,11 +495,12 @@ impl BisectionState {
         s.mu_lo + (i as f64 + 0.5) * (s.mu_hi - s.mu_lo) / s.grid_cells as f64
     }
 
-    fn update(&mut self, ratio: f64, stuck: bool) {
+    fn update(&mut self, ratio: f64, stuck: bool, l: &SlideLikelihood) {
         let s = self.settings;
+        let sigma = (s.ratio_sigma * s.ratio_sigma + l.extra_sigma * l.extra_sigma).sqrt();
         for i in 0..self.log_weights.len() {
             let mu = self.cell_centre(i);
-            let p_stick = normal_cdf(((1.0 + s.creep_fraction) * mu / ratio - 1.0) / s.ratio_sigma);
+            let p_stick = normal_cdf(((1.0 + l.creep_fraction) * mu / ratio - 1.0) / sigma);
             let p_z1 = s.misdetection + (1.0 - 2.0 * s.misdetection) * p_stick;
             let like = if stuck { p_z1 } else { 1.0 - p_z1 };
             self.log_weights[i] += like.max(1e-300).ln();

@@ -28,9 +28,12 @@ pub use explorer::{
 };
 pub use friction::{
     BisectionFriction, FrictionEstimate, FrictionEstimator, FrictionStrategy, PaperFriction,
+    SlideLikelihood,
 };
 pub use normal::{
     CalibratedNormalCriterion, NormalConfidence, NormalCriterion, PaperNormalCriterion,
 };
 pub use plane::{Classification, PlaneFit, PlaneFitSettings, fit_plane};
-pub use touch::{ContactDetector, ContactDetectorSettings, MAX_TOUCHES, TouchPattern};
+pub use touch::{
+    ContactDetector, ContactDetectorSettings, MAX_TOUCHES, TouchPattern, WindowScatter,
+};

@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{LocomotionError, Result};
 use super::geometry::stance_size;
-use super::probe::{ProbeDriver, proprioceptive_foot_state, stance_contacts};
+use super::probe::{ProbeDriver, foot_motion, stance_contacts, swing_foot_force};
 use super::settings::ResolvedSettings;
 use crate::estimation::{
     ContactDetector, ExplorerPhase, FootholdEstimate, FrictionCone, SlideOutcome,
@@ -39,8 +39,8 @@ use crate::planning::{
     feet_centre, support_point,
 };
 use crate::wbc::{
-    Controller, Leg, LegCommand, RobotData, RobotModel, RobotState, StanceForces, SwingCommand,
-    TrunkTarget, WbcError,
+    Controller, Leg, LegCommand, LegForceObserver, RobotData, RobotModel, RobotState, StanceForces,
+    SwingCommand, TrunkTarget, WbcError,
 };
 
 /// Capacity of a tick's event queue (a tick emits at most four).
@@ -441,6 +441,8 @@ pub struct HapticCrawl {
     plugin: HapticPlugin<CrawlPlanner>,
     probe: ProbeDriver,
     detector: ContactDetector,
+    /// The landing foot's force observer (started when the descent starts).
+    landing_observer: LegForceObserver,
     data: RobotData,
     legs: [LegCommand; 4],
     trunk: Option<TrunkTarget>,
@@ -486,6 +488,7 @@ impl HapticCrawl {
             settings.controller.stance.clone(),
         )?;
         let detector = ContactDetector::new(settings.explorer.detector)?;
+        let landing_observer = LegForceObserver::new(Leg::LeftFront, settings.probe.observer)?;
         let legs = [LegCommand::Stance(start_cone); 4];
         Ok(Self {
             model: model.clone(),
@@ -493,6 +496,7 @@ impl HapticCrawl {
             plugin,
             probe,
             detector,
+            landing_observer,
             data: model.make_data(),
             legs,
             trunk: None,
@@ -866,6 +870,7 @@ impl HapticCrawl {
                     }
                     AfterSwing::Land(purpose, expected) => {
                         self.detector.reset();
+                        self.landing_observer.set_leg(leg);
                         self.phase = Phase::Land {
                             t0: t,
                             start: *self.data.foot_position(leg),
@@ -943,7 +948,7 @@ impl HapticCrawl {
                         // The touches and slides leave the foot off the foothold's centre:
                         // step back onto the centre of the touches.
                         let centre = estimate
-                            .contact_centre()
+                            .stand_point()
                             .unwrap_or(*self.data.foot_position(leg));
                         let above = centre + Vector3::z() * self.settings.gait.recentre_height_m;
                         self.swing_to(
@@ -956,7 +961,7 @@ impl HapticCrawl {
                     }
                     Decision::Rejected(reason) => {
                         let current = self.current_step()?;
-                        let position_W = estimate.contact_centre().unwrap_or(current.foothold_W);
+                        let position_W = estimate.stand_point().unwrap_or(current.foothold_W);
                         self.record(FootholdRecord {
                             leg,
                             decision: FootholdDecision::Rejected,
@@ -980,7 +985,18 @@ impl HapticCrawl {
                 let leg = self.current_step()?.leg;
                 let g = &self.settings.gait;
                 let depth = g.landing_speed_mps * (t - t0);
-                let (p, v, f) = proprioceptive_foot_state(&self.data, leg, state);
+                let (p, v) = foot_motion(&self.data, leg, state);
+                self.landing_observer
+                    .update(&self.model, &self.data, state)?;
+                let f = swing_foot_force(
+                    self.settings.probe.force_estimate,
+                    &self.landing_observer,
+                    &self.model,
+                    &self.data,
+                    leg,
+                    state,
+                    &Vector3::z(),
+                );
                 if self.detector.update(&p, &v, &f, &Vector3::z())?.is_some() {
                     // The foot must have stopped on the foothold's plane: its centre where
                     // the explored patch puts it, within the gait's tolerance.

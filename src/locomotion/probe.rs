@@ -3,10 +3,11 @@
 //! force so the stance stays inside its cones.
 //!
 //! The explorer sees only what a robot without foot sensors has: the foot position and
-//! velocity from the joint encoders and trunk state through the model's kinematics, and
-//! the foot force from the joint-torque residual `f = -J⁻ᵀ (tau_applied - tau_gravity)`
-//! ([`proprioceptive_foot_state`]). The kinematics are the tick's own (the controller's
-//! [`RobotData`], updated once from the tick's [`RobotState`]).
+//! velocity from the joint encoders and trunk state through the model's kinematics
+//! ([`foot_motion`]), and the foot force from the leg's dynamics: a generalised-momentum
+//! observer ([`LegForceObserver`]) started when the exploration starts, with the foot in
+//! the air. The kinematics are the tick's own (the controller's [`RobotData`], updated
+//! once from the tick's [`RobotState`]).
 //!
 //! **The slide force cap, in bounded work per tick.** When the explorer starts settling
 //! before a slide, the driver holds it settling ([`Explorer::hold_settling`]) and runs one
@@ -31,8 +32,9 @@ use crate::estimation::{
 use crate::validate::in_range;
 use crate::wbc::model::STANDARD_GRAVITY;
 use crate::wbc::{
-    Leg, LegCommand, ProbeCapProblem, ProbeCapSolver, RobotData, RobotModel, RobotState,
-    StanceContact, StanceForceSettings, StanceForceSolver, StanceProblem, SwingCommand,
+    Leg, LegCommand, LegForceObserver, ObserverSettings, ProbeCapProblem, ProbeCapSolver,
+    RobotData, RobotModel, RobotState, StanceContact, StanceForceSettings, StanceForceSolver,
+    StanceProblem, SwingCommand,
 };
 
 /// Settings of a probing leg's driver.
@@ -47,6 +49,79 @@ pub struct ProbeSettings {
     /// The cap on the slides' normal force is this fraction of the largest normal force
     /// the stance can bear, in (0, 1]. Default 0.6.
     pub normal_force_safety: f64,
+    /// The momentum observer that estimates the foot's ground force (touches and
+    /// landings are detected from it).
+    pub observer: ObserverSettings,
+    /// Where the swinging foot's ground force comes from. Default the observer.
+    pub force_estimate: ForceEstimate,
+}
+
+/// The source of a swinging foot's ground-force estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ForceEstimate {
+    /// The generalised-momentum observer on the leg's dynamics ([`LegForceObserver`]).
+    #[default]
+    Observer,
+    /// The static joint-torque residual ([`static_foot_force`]): wrong on a leg that
+    /// lags its swing target; kept to measure what the observer changes.
+    StaticResidual,
+}
+
+/// A joint closer than this to a limit is at it, rad: its limit's torque (which the
+/// observer sees as an external torque) is not a ground force.
+pub const JOINT_LIMIT_MARGIN_RAD: f64 = 0.02;
+
+/// Whether a joint of `leg` is within [`JOINT_LIMIT_MARGIN_RAD`] of a position limit at the
+/// joint angles `q` (rad, all 12).
+pub fn leg_at_joint_limit(model: &RobotModel, q: &nalgebra::SVector<f64, 12>, leg: Leg) -> bool {
+    model.leg(leg).joints.iter().enumerate().any(|(k, j)| {
+        let a = q[3 * leg.index() + k];
+        a <= j.lower_rad + JOINT_LIMIT_MARGIN_RAD || a >= j.upper_rad - JOINT_LIMIT_MARGIN_RAD
+    })
+}
+
+/// The swinging foot's estimated ground force, N, world frame: from the observer or the
+/// static residual as `source` says. While a joint of the leg is at a position limit
+/// ([`leg_at_joint_limit`]), its torque row holds the stop's reaction, not the ground's: the
+/// force is then taken along the approach normal `normal_W`, `f = λ n`, with `λ` fitted
+/// to the free joints' external torques alone (`τ_j = J_jᵀ n λ`), so a leg stretched to a
+/// stop in the air reads nothing while a foot pressing the ground still reads its push.
+pub fn swing_foot_force(
+    source: ForceEstimate,
+    observer: &LegForceObserver,
+    model: &RobotModel,
+    data: &RobotData,
+    leg: Leg,
+    state: &RobotState,
+    normal_W: &Vector3<f64>,
+) -> Vector3<f64> {
+    let f = match source {
+        ForceEstimate::Observer => observer.foot_force_W(data),
+        ForceEstimate::StaticResidual => static_foot_force(data, leg, state),
+    };
+    if !leg_at_joint_limit(model, &state.q, leg) {
+        return f;
+    }
+    let tau = match source {
+        ForceEstimate::Observer => observer.external_torques(),
+        ForceEstimate::StaticResidual => data.foot_jacobian(leg).transpose() * f,
+    };
+    let J = data.foot_jacobian(leg);
+    let (mut num, mut den) = (0.0, 0.0);
+    for (k, j) in model.leg(leg).joints.iter().enumerate() {
+        let a = state.q[3 * leg.index() + k];
+        if a <= j.lower_rad + JOINT_LIMIT_MARGIN_RAD || a >= j.upper_rad - JOINT_LIMIT_MARGIN_RAD {
+            continue;
+        }
+        let g = J.column(k).dot(normal_W);
+        num += g * tau[k];
+        den += g * g;
+    }
+    if den <= 1e-12 {
+        return Vector3::zeros();
+    }
+    normal_W * (num / den)
 }
 
 impl Default for ProbeSettings {
@@ -55,6 +130,8 @@ impl Default for ProbeSettings {
             stiffness_npm: 1500.0,
             damping_nspm: 60.0,
             normal_force_safety: 0.6,
+            observer: ObserverSettings::default(),
+            force_estimate: ForceEstimate::Observer,
         }
     }
 }
@@ -86,6 +163,7 @@ impl ProbeSettings {
             1.0,
             "(0, 1]",
         )?;
+        self.observer.validate()?;
         Ok(())
     }
 }
@@ -130,6 +208,7 @@ pub struct ProbeDriver {
     was_settling: bool,
     min_cap_n: f64,
     weight_n: f64,
+    observer: LegForceObserver,
 }
 
 impl ProbeDriver {
@@ -150,7 +229,6 @@ impl ProbeDriver {
         in_range::<LocomotionError>("mass_kg", mass_kg, 1e-3, 1e5, "(0, 1e5] kg")?;
         Ok(Self {
             leg,
-            settings,
             explorer: Explorer::new(explorer)?,
             cap_solver: ProbeCapSolver::at_cap_only(stance.clone())?,
             stance_solver: StanceForceSolver::new(stance)?,
@@ -158,6 +236,8 @@ impl ProbeDriver {
             was_settling: false,
             min_cap_n: f64::INFINITY,
             weight_n: mass_kg * STANDARD_GRAVITY,
+            observer: LegForceObserver::new(leg, settings.observer)?,
+            settings,
         })
     }
 
@@ -169,6 +249,12 @@ impl ProbeDriver {
     /// Probes with another leg from the next [`ProbeDriver::start`] on.
     pub fn set_leg(&mut self, leg: Leg) {
         self.leg = leg;
+        self.observer.set_leg(leg);
+    }
+
+    /// The probing foot's force observer.
+    pub fn observer(&self) -> &LegForceObserver {
+        &self.observer
     }
 
     /// The explorer.
@@ -183,13 +269,14 @@ impl ProbeDriver {
     }
 
     /// Starts exploring around `p_star_W` (world, m) from the foot's position in `data`
-    /// at `time_s`.
+    /// at `time_s`. The foot must be in the air: the force observer starts from zero.
     ///
     /// # Errors
     /// The explorer's errors for bad input (state unchanged).
     pub fn start(&mut self, p_star_W: Vector3<f64>, data: &RobotData, time_s: f64) -> Result<()> {
         let p = *data.foot_position(self.leg);
         self.explorer.start(p_star_W, p, Vector3::z(), time_s)?;
+        self.observer.reset();
         self.was_settling = false;
         self.job = None;
         self.min_cap_n = f64::INFINITY;
@@ -209,7 +296,17 @@ impl ProbeDriver {
         state: &RobotState,
         stance: &[LegCommand; 4],
     ) -> Result<ProbeTick> {
-        let (p, v, f) = proprioceptive_foot_state(data, self.leg, state);
+        let (p, v) = foot_motion(data, self.leg, state);
+        self.observer.update(model, data, state)?;
+        let f = swing_foot_force(
+            self.settings.force_estimate,
+            &self.observer,
+            model,
+            data,
+            self.leg,
+            state,
+            &self.explorer.normal_guess(),
+        );
         let measurement = FootMeasurement {
             time_s: state.time_s,
             position_W: p,
@@ -257,6 +354,17 @@ impl ProbeDriver {
     ) {
         let contacts = stance_contacts(model, data, stance, Some(self.leg));
         let normal_W = self.explorer.estimate().normal_W;
+        let m = slide_effective_mass(
+            model,
+            data,
+            self.leg,
+            &self.explorer.slide_direction(),
+            &normal_W,
+        );
+        if let Some(m) = m {
+            // Only a mass outside (0, 1e4] kg is refused: the explorer keeps its default.
+            let _ = self.explorer.set_slide_effective_mass(m);
+        }
         let frame = surface_frame(&normal_W);
         let t1 = Unit::new_normalize(frame.matrix().column(0).into_owned());
         let t2 = Unit::new_normalize(frame.matrix().column(1).into_owned());
@@ -326,6 +434,34 @@ impl ProbeDriver {
     }
 }
 
+/// The effective mass of `leg`'s foot along the slide direction `dir_W` with its motion
+/// along the surface normal `normal_W` held by the ground, kg: `1 / (dᵀΦd − (dᵀΦn)² /
+/// (nᵀΦn))` with the foot's mobility `Φ = J M⁻¹ Jᵀ` (leg Jacobian and joint-space mass
+/// matrix, base held still: a heavy standing trunk). `None` where `M` or the constrained
+/// mobility is singular.
+pub fn slide_effective_mass(
+    model: &RobotModel,
+    data: &RobotData,
+    leg: Leg,
+    dir_W: &Vector3<f64>,
+    normal_W: &Unit<Vector3<f64>>,
+) -> Option<f64> {
+    let q = data
+        .joint_angles()
+        .fixed_rows::<3>(3 * leg.index())
+        .into_owned();
+    let M = model.leg_mass_matrix(leg, &q);
+    let J = data.foot_jacobian(leg);
+    let phi = J * M.try_inverse()? * J.transpose();
+    let n = normal_W.into_inner();
+    let nn = n.dot(&(phi * n));
+    if nn <= 0.0 {
+        return None;
+    }
+    let dd = dir_W.dot(&(phi * dir_W)) - dir_W.dot(&(phi * n)).powi(2) / nn;
+    (dd > 0.0 && dd.is_finite()).then(|| 1.0 / dd)
+}
+
 /// The stance contacts of the legs commanded `Stance` (all but `except`): the sphere
 /// feet's contact points (centre minus the radius along the cone's normal) with their
 /// cones, from the kinematics in `data`.
@@ -351,28 +487,32 @@ pub fn stance_contacts(
     contacts
 }
 
-/// A foot's position (m), velocity (m/s) and estimated ground reaction force on it (N),
-/// world frame, from what a robot without foot sensors has: the kinematics in `data`
-/// (updated to `state`), the joint rates, and the joint-torque residual
-/// `f = -J⁻ᵀ (tau_applied - tau_gravity)` (zero where the leg Jacobian is singular).
-pub fn proprioceptive_foot_state(
-    data: &RobotData,
-    leg: Leg,
-    state: &RobotState,
-) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+/// A foot's position (m) and velocity (m/s), world frame, from what a robot without foot
+/// sensors has: the kinematics in `data` (updated to `state`), the trunk twist and the
+/// joint rates.
+pub fn foot_motion(data: &RobotData, leg: Leg, state: &RobotState) -> (Vector3<f64>, Vector3<f64>) {
     let li = leg.index();
     let p = *data.foot_position(leg);
     let J: Matrix3<f64> = *data.foot_jacobian(leg);
     let qd = state.qd.fixed_rows::<3>(3 * li).into_owned();
     let v = state.v_WB + state.w_WB.cross(&(p - state.p_WB)) + J * qd;
+    (p, v)
+}
+
+/// The static joint-torque residual `f = -J⁻ᵀ (tau_applied - tau_gravity)`, N, world frame
+/// (zero where the leg Jacobian is singular): the ground reaction force on a foot that
+/// does not accelerate. On a swinging leg it is the swing impedance's own commanded force
+/// (a lagging foot reads as pressed), which is why touches are detected from a
+/// [`LegForceObserver`] instead; kept to compare against it.
+pub fn static_foot_force(data: &RobotData, leg: Leg, state: &RobotState) -> Vector3<f64> {
+    let li = leg.index();
+    let J: Matrix3<f64> = *data.foot_jacobian(leg);
     let residual =
         state.tau_applied.fixed_rows::<3>(3 * li).into_owned() - data.gravity_torques(leg);
     // tau - g = Jᵀ F (F: force the foot applies); the ground's reaction is -F.
-    let f = J
-        .transpose()
+    J.transpose()
         .lu()
         .solve(&residual)
         .map(|applied| -applied)
-        .unwrap_or_else(Vector3::zeros);
-    (p, v, f)
+        .unwrap_or_else(Vector3::zeros)
 }

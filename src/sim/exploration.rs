@@ -81,6 +81,9 @@ pub struct TrialSettings {
     /// trial's lengths, the explorer, the probe and the controller are carried over to the
     /// robot's scale (identity for the crate's robot).
     pub robot_gait: Option<GaitOverrides>,
+    /// With noise on, every sensor noise deviation is the simulator's default times this
+    /// ([`SensorNoiseSettings::scaled`]). Default 1.
+    pub noise_scale: f64,
 }
 
 impl Default for TrialSettings {
@@ -103,6 +106,7 @@ impl Default for TrialSettings {
             probe: ProbeSettings::default(),
             controller: crate::wbc::ControllerSettings::default(),
             robot_gait: None,
+            noise_scale: 1.0,
         }
     }
 }
@@ -130,6 +134,8 @@ pub struct ExplorationResult {
     pub estimate: FootholdEstimate,
     /// The true outward normal of the probe tile, world.
     pub normal_true_W: Vector3<f64>,
+    /// A point of the probed tile's surface (its centre), world, m.
+    pub surface_point_W: Vector3<f64>,
     /// The true friction coefficient of the probe tile.
     pub mu_true: f64,
     /// `||n - n*||²` of the estimate.
@@ -227,7 +233,7 @@ pub fn run_exploration_trial_observed(
     let terrain = probe_terrain(&p_ground, site, settings)?;
     let p_star = p_ground + site_normal(site) * radius;
     let mut sensors = if noise {
-        SensorNoiseSettings::default()
+        SensorNoiseSettings::default().scaled(settings.noise_scale)
     } else {
         SensorNoiseSettings::off()
     };
@@ -394,6 +400,7 @@ pub fn run_exploration_trial_observed(
     Ok(ExplorationResult {
         estimate,
         normal_true_W: normal_true,
+        surface_point_W: p_ground,
         mu_true: site.mu,
         normal_err_sq: (estimate.normal_W.into_inner() - normal_true).norm_squared(),
         time_s: if timed_out {

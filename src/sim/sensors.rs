@@ -61,6 +61,20 @@ impl SensorNoiseSettings {
         }
     }
 
+    /// These settings with every standard deviation multiplied by `factor` (switch and
+    /// seed kept); [`SensorNoiseSettings::validate`] checks the result.
+    pub fn scaled(&self, factor: f64) -> Self {
+        Self {
+            joint_angle_rad: self.joint_angle_rad * factor,
+            joint_velocity_rad_s: self.joint_velocity_rad_s * factor,
+            trunk_position_m: self.trunk_position_m * factor,
+            trunk_orientation_rad: self.trunk_orientation_rad * factor,
+            trunk_velocity_m_s: self.trunk_velocity_m_s * factor,
+            trunk_angular_velocity_rad_s: self.trunk_angular_velocity_rad_s * factor,
+            ..self.clone()
+        }
+    }
+
     /// Checks every field.
     ///
     /// # Errors

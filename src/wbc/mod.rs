@@ -8,6 +8,8 @@
 //!   `½ ||G f - w||²_W + ½ eps ||f||²` with every stance force in its exact friction cone
 //!   and `f_min <= n·f <= f_max`.
 //! - [`state`]: [`RobotState`], the one measurement per control tick every consumer reads.
+//! - [`observer`]: [`LegForceObserver`], the ground force on a swinging foot from the
+//!   leg's dynamics (a generalised-momentum observer).
 //! - [`probe_cap`]: [`ProbeCapSolver`], the largest normal force a sliding probe foot may
 //!   press with (one slide direction) while the stance feet hold the wrench exactly, as
 //!   one SOCP.
@@ -21,6 +23,7 @@ pub mod controller;
 mod csc;
 pub mod error;
 pub mod model;
+pub mod observer;
 pub mod probe_cap;
 pub mod socp;
 pub mod state;
@@ -30,7 +33,10 @@ pub use controller::{
     TrunkTarget,
 };
 pub use error::WbcError;
-pub use model::{BaseCollisionBox, LegDescription, QuadrupedDescription, RobotData, RobotModel};
+pub use model::{
+    BaseCollisionBox, LegDescription, LegKinetics, QuadrupedDescription, RobotData, RobotModel,
+};
+pub use observer::{LegForceObserver, ObserverSettings};
 pub use probe_cap::{ProbeCapProblem, ProbeCapSolver};
 pub use socp::{
     ConeMode, ExternalForce, FrictionModel, SolverNumerics, StanceContact, StanceForceSettings,

@@ -103,6 +103,19 @@ impl RigidBodyInertia {
     }
 }
 
+/// Kinetic terms of one leg, for the generalised-momentum observer and the foot's
+/// effective mass: with the base still the kinetic energy is `T = ½ q̇ᵀ M(q) q̇`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegKinetics {
+    /// Joint-space mass matrix `M(q)`, kg·m².
+    pub mass_matrix: Matrix3<f64>,
+    /// Generalised momentum `p = ∂T/∂q̇` (`M(q) q̇` with the base still), N·m·s.
+    pub momentum: Vector3<f64>,
+    /// `∂T/∂q` (`½ q̇ᵀ (∂M/∂q) q̇ = Cᵀ(q, q̇) q̇` with the base still), N·m: with it the
+    /// leg's equation of motion is `ṗ = τ − g(q) + ∂T/∂q + τ_ext`.
+    pub dT_dq: Vector3<f64>,
+}
+
 /// One revolute joint of a leg.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointModel {
@@ -683,6 +696,109 @@ impl RobotModel {
         }
         data.p_WCom = mc.coords;
         Ok(())
+    }
+
+    /// Joint-space mass matrix `M(q)` of `leg`'s three joints, kg·m² (N·m per rad/s²), at
+    /// joint angles `q_leg` (rad, base to foot): the sum over the leg's bodies of
+    /// `m Jvᵀ Jv + Jωᵀ I Jω` (COM Jacobians in the base frame). It depends on the leg's
+    /// own angles only. Allocates nothing.
+    pub fn leg_mass_matrix(&self, leg: Leg, q_leg: &Vector3<f64>) -> Matrix3<f64> {
+        self.leg_energy(
+            leg,
+            q_leg,
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+        )
+        .2
+    }
+
+    /// Kinetic energy (J), generalised momentum `∂T/∂q̇` (N·m·s) and mass matrix of `leg`'s
+    /// bodies at joint angles `q_leg` and rates `qd_leg`, with the base moving at `v_B`
+    /// (its origin's velocity) and `w_B` (angular velocity), both in the base frame.
+    fn leg_energy(
+        &self,
+        leg: Leg,
+        q_leg: &Vector3<f64>,
+        qd_leg: &Vector3<f64>,
+        v_B: &Vector3<f64>,
+        w_B: &Vector3<f64>,
+    ) -> (f64, Vector3<f64>, Matrix3<f64>) {
+        let lm = &self.legs[leg.index()];
+        let mut X = Isometry3::identity();
+        let mut axes = [Vector3::zeros(); 3];
+        let mut origins = [Vector3::zeros(); 3];
+        let mut M = Matrix3::zeros();
+        let mut p = Vector3::zeros();
+        let mut T = 0.0;
+        for k in 0..3 {
+            let jm = &lm.joints[k];
+            let rot = UnitQuaternion::from_axis_angle(&jm.axis_J, q_leg[k]);
+            X = X * jm.X_PJ * Isometry3::from_parts(Translation3::identity(), rot);
+            axes[k] = X.rotation * jm.axis_J.into_inner();
+            origins[k] = X.translation.vector;
+            let body = &lm.bodies[k];
+            if body.mass <= 0.0 {
+                continue;
+            }
+            let c = (X * nalgebra::Point3::from(body.p_BCom)).coords;
+            let R = X.rotation.to_rotation_matrix();
+            let I = R.matrix() * body.I_Com * R.matrix().transpose();
+            let mut Jv = Matrix3::zeros();
+            let mut Jw = Matrix3::zeros();
+            for j in 0..=k {
+                Jv.set_column(j, &axes[j].cross(&(c - origins[j])));
+                Jw.set_column(j, &axes[j]);
+            }
+            M += Jv.transpose() * Jv * body.mass + Jw.transpose() * I * Jw;
+            let v = v_B + w_B.cross(&c) + Jv * qd_leg;
+            let w = w_B + Jw * qd_leg;
+            p += Jv.transpose() * v * body.mass + Jw.transpose() * (I * w);
+            T += 0.5 * body.mass * v.norm_squared() + 0.5 * w.dot(&(I * w));
+        }
+        (T, p, M)
+    }
+
+    /// The leg's kinetic terms at joint angles `q_leg` (rad) and rates `qd_leg` (rad/s),
+    /// base held still: see [`LegKinetics`]. Allocates nothing.
+    pub fn leg_kinetics(
+        &self,
+        leg: Leg,
+        q_leg: &Vector3<f64>,
+        qd_leg: &Vector3<f64>,
+    ) -> LegKinetics {
+        self.leg_kinetics_moving_base(leg, q_leg, qd_leg, &Vector3::zeros(), &Vector3::zeros())
+    }
+
+    /// The leg's kinetic terms with the base moving at `v_B` (its origin's velocity, m/s)
+    /// and `w_B` (angular velocity, rad/s), both in the base frame: the momentum then holds
+    /// the base's share, `p = ∂T/∂q̇`, and `∂T/∂q` is taken at that base twist (central
+    /// differences of the kinetic energy, step 1e-6 rad). Allocates nothing.
+    pub fn leg_kinetics_moving_base(
+        &self,
+        leg: Leg,
+        q_leg: &Vector3<f64>,
+        qd_leg: &Vector3<f64>,
+        v_B: &Vector3<f64>,
+        w_B: &Vector3<f64>,
+    ) -> LegKinetics {
+        let (_, momentum, M) = self.leg_energy(leg, q_leg, qd_leg, v_B, w_B);
+        let h = 1e-6;
+        let mut dT_dq = Vector3::zeros();
+        for j in 0..3 {
+            let mut qp = *q_leg;
+            let mut qm = *q_leg;
+            qp[j] += h;
+            qm[j] -= h;
+            let tp = self.leg_energy(leg, &qp, qd_leg, v_B, w_B).0;
+            let tm = self.leg_energy(leg, &qm, qd_leg, v_B, w_B).0;
+            dT_dq[j] = (tp - tm) / (2.0 * h);
+        }
+        LegKinetics {
+            mass_matrix: M,
+            momentum,
+            dT_dq,
+        }
     }
 
     /// Floating-base foot Jacobian (3×18) of `leg` at the configuration in `data`: the

@@ -1,0 +1,554 @@
+//! Proprioception measured against the simulator's ground truth: touches and slides of
+//! exploration trials on every leg of a robot, at several noise levels.
+//!
+//! For each robot (`--robot`, repeatable; the crate's robot by default), each leg, each
+//! noise factor (`--noise`, repeatable, times the simulator's default sensor noise) and
+//! each site (`--mu` on flat tiles, `--slope` tilted ones with random directions) it runs
+//! `--trials` seeded exploration trials and reports:
+//!
+//! - **touches:** how many explorations were classified planar; the largest distance of a
+//!   recorded contact (foot centre minus its radius) from the true surface; false touches
+//!   (detected while the simulator had no contact on the foot); missed ones (an approach
+//!   that ended without a touch while the foot stood on the ground); the delay from the
+//!   simulator's first contact to the detection (mean, largest);
+//! - **slides:** the slip detector against the truth. A slide *slipped* when the foot's
+//!   true displacement along it exceeded its threshold; a *false stick* is a slipped slide
+//!   read as stuck with a ratio more than its creep fraction above `mu*` (outside the
+//!   likelihood's model), a *false slip* a slide that did not move (true displacement under
+//!   0.2 mm) read as slipped; *creep* counts slides within their creep fraction of `mu*`;
+//! - **friction:** the estimate against `mu*`: conservative fraction, `|mu − mu*|`.
+//!
+//! `cargo run --release --example proprio_eval -- --robot assets/compact.toml --noise 1
+//! --noise 3 --json out.json`. Every trial is seeded (`--seed`).
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use haptic_foothold::estimation::ExplorerPhase;
+use haptic_foothold::locomotion::RobotFile;
+use haptic_foothold::sim::observe::{SimObserver, TickView};
+use haptic_foothold::sim::{ProbeSite, TrialSettings, run_exploration_trial_observed};
+use haptic_foothold::wbc::{Leg, RobotModel};
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+#[derive(Parser, Debug)]
+#[command(about = "Touch and slip detection against the simulator's ground truth")]
+struct Args {
+    /// Robot files (default: the crate's robot).
+    #[arg(long)]
+    robot: Vec<PathBuf>,
+    /// Noise factors (times the default sensor noise; 0 turns noise off). Default 1 and 3.
+    #[arg(long)]
+    noise: Vec<f64>,
+    /// Friction coefficients of the flat sites. Default 0.3, 0.6, 0.9.
+    #[arg(long)]
+    mu: Vec<f64>,
+    /// Inclinations of tilted sites (rad; random direction, mu 0.7).
+    #[arg(long)]
+    slope: Vec<f64>,
+    /// Sites as `inclination,direction,mu` (rad, rad, -), repeatable.
+    #[arg(long)]
+    site: Vec<String>,
+    /// Print every touch and slide of every trial.
+    #[arg(long)]
+    verbose: bool,
+    /// Trials per robot, leg, noise and site.
+    #[arg(long, default_value_t = 2)]
+    trials: usize,
+    /// Legs (LF, RF, LH, RH); default all four.
+    #[arg(long)]
+    leg: Vec<String>,
+    /// Master seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write every touch, slide and trial as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct TouchRecord {
+    /// Signed distance of the contact's sphere surface from the true plane, m.
+    offset_m: f64,
+    /// The simulator had no contact on the foot when it was detected.
+    false_touch: bool,
+    /// Detection time minus the simulator's first contact of this approach, s.
+    delay_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct SlideRecord {
+    ratio: f64,
+    mu_true: f64,
+    /// `1 - mu*/ratio`.
+    excess: f64,
+    stuck: bool,
+    displacement_m: f64,
+    true_displacement_m: f64,
+    threshold_m: f64,
+    noise_m: f64,
+    creep_fraction: f64,
+    duration_s: f64,
+    effective_mass_kg: f64,
+    normal_force_cap_n: f64,
+    /// The creep model's final displacement at the true excess, m (0 for a stick).
+    model_final_m: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct TrialRecord {
+    robot: String,
+    leg: &'static str,
+    noise: f64,
+    inclination_rad: f64,
+    direction_rad: f64,
+    mu_true: f64,
+    seed: u64,
+    planar: bool,
+    failure: Option<String>,
+    mu_est: f64,
+    slides: u32,
+    touches: Vec<TouchRecord>,
+    missed_touches: u32,
+    slide_records: Vec<SlideRecord>,
+    position_noise_m: f64,
+    time_s: f64,
+    fell: bool,
+}
+
+/// Watches the probing foot against the simulator's contact.
+struct Watch {
+    leg: Leg,
+    normal: Vector3<f64>,
+    ground: Vector3<f64>,
+    radius: f64,
+    mu_true: f64,
+    last_phase: Option<ExplorerPhase>,
+    /// The simulator's contact on the probing foot at the previous tick (the tick whose
+    /// measurement a detection used; the command after it may already lift the foot).
+    was_in_contact: bool,
+    touches_seen: usize,
+    slides_seen: u32,
+    first_contact_s: Option<f64>,
+    slide_start: Option<Vector3<f64>>,
+    touches: Vec<TouchRecord>,
+    missed: u32,
+    slides: Vec<SlideRecord>,
+}
+
+impl SimObserver for Watch {
+    fn on_tick(&mut self, tick: &TickView<'_>) {
+        let Some(probe) = tick.probe else {
+            return;
+        };
+        let explorer = probe.explorer();
+        let phase = explorer.phase();
+        let truth = tick.world.ground_truth();
+        let foot = &truth.feet[self.leg.index()];
+        let in_contact = foot.normal_force() > 0.5;
+        let t = truth.time_s;
+        let est = explorer.estimate();
+        if std::env::var_os("HF_DEBUG_TICKS").is_some() {
+            let model = tick.world.model();
+            let mut data = model.make_data();
+            let st = &truth.state;
+            if model.update(&mut data, &st.p_WB, &st.R_WB, &st.q).is_ok() {
+                let f = probe.observer().foot_force_W(&data);
+                println!(
+                    "t {:.4} {:<12} touches {} f_obs ({:+.1} {:+.1} {:+.1}) f_true_n {:.1} foot z {:.4}",
+                    t,
+                    phase.name(),
+                    est.touches,
+                    f.x,
+                    f.y,
+                    f.z,
+                    foot.normal_force(),
+                    foot.p_WF.z
+                );
+            }
+        }
+        if phase == ExplorerPhase::Approaching && in_contact && self.first_contact_s.is_none() {
+            self.first_contact_s = Some(t);
+        }
+        if est.touches > self.touches_seen {
+            for k in self.touches_seen..est.touches {
+                let c = est.contacts_W[k];
+                self.touches.push(TouchRecord {
+                    offset_m: self.normal.dot(&(c - self.ground)) - self.radius,
+                    false_touch: !self.was_in_contact,
+                    delay_s: self.first_contact_s.map(|t0| t - t0),
+                });
+            }
+            self.touches_seen = est.touches;
+            self.first_contact_s = None;
+        } else if self.last_phase == Some(ExplorerPhase::Approaching)
+            && phase != ExplorerPhase::Approaching
+            && self.first_contact_s.is_some()
+        {
+            self.missed += 1;
+            self.first_contact_s = None;
+        }
+        if phase == ExplorerPhase::Sliding && self.last_phase != Some(ExplorerPhase::Sliding) {
+            self.slide_start = Some(foot.p_WF);
+        }
+        if explorer.friction().slides() > self.slides_seen {
+            self.slides_seen = explorer.friction().slides();
+            if let (Some(o), Some(p0)) = (explorer.last_slide(), self.slide_start.take()) {
+                // The slide direction of the slide just judged: the explorer has flipped it.
+                let dir = -explorer.slide_direction();
+                self.slides.push(SlideRecord {
+                    ratio: o.ratio,
+                    mu_true: self.mu_true,
+                    excess: 1.0 - self.mu_true / o.ratio,
+                    stuck: o.stuck,
+                    displacement_m: o.displacement_m,
+                    true_displacement_m: dir.dot(&(foot.p_WF - p0)),
+                    threshold_m: o.threshold_m,
+                    noise_m: o.noise_m,
+                    creep_fraction: o.creep_fraction,
+                    duration_s: o.duration_s,
+                    effective_mass_kg: o.effective_mass_kg,
+                    normal_force_cap_n: o.normal_force_cap_n,
+                    model_final_m: explorer
+                        .settings()
+                        .slide
+                        .creep_displacement(
+                            o.duration_s,
+                            o.ratio,
+                            o.normal_force_cap_n,
+                            o.effective_mass_kg,
+                            1.0 - self.mu_true / o.ratio,
+                        )
+                        .1,
+                });
+            }
+        }
+        self.last_phase = Some(phase);
+        self.was_in_contact = in_contact;
+    }
+}
+
+fn parse_leg(s: &str) -> Result<Leg, String> {
+    Leg::ALL
+        .into_iter()
+        .find(|l| l.short_name().eq_ignore_ascii_case(s))
+        .ok_or_else(|| format!("unknown leg {s:?} (LF, RF, LH, RH)"))
+}
+
+struct Job {
+    robot: usize,
+    leg: Leg,
+    noise: f64,
+    site: ProbeSite,
+    seed: u64,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    if args.trials == 0 {
+        return Err("--trials must be at least 1".into());
+    }
+    let paths = if args.robot.is_empty() {
+        vec![RobotFile::quadruped_default_path()]
+    } else {
+        args.robot.clone()
+    };
+    let mut robots: Vec<(String, RobotModel, TrialSettings)> = Vec::new();
+    for p in &paths {
+        let file = RobotFile::load(p)?;
+        let model = file.model()?;
+        let base = TrialSettings {
+            robot_gait: Some(file.gait.clone()),
+            ..Default::default()
+        };
+        robots.push((p.display().to_string(), model, base));
+    }
+    let noises = if args.noise.is_empty() {
+        vec![1.0, 3.0]
+    } else {
+        args.noise.clone()
+    };
+    if noises.iter().any(|&n| !(0.0..=20.0).contains(&n)) {
+        return Err("--noise must be in [0, 20]".into());
+    }
+    let legs: Vec<Leg> = if args.leg.is_empty() {
+        Leg::ALL.to_vec()
+    } else {
+        args.leg
+            .iter()
+            .map(|s| parse_leg(s))
+            .collect::<Result<_, _>>()?
+    };
+    let mus = if args.mu.is_empty() && args.slope.is_empty() && args.site.is_empty() {
+        vec![0.3, 0.6, 0.9]
+    } else {
+        args.mu.clone()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let mut sites = Vec::new();
+    for &mu in &mus {
+        sites.push(ProbeSite {
+            inclination_rad: 0.0,
+            direction_rad: 0.0,
+            mu,
+        });
+    }
+    for spec in &args.site {
+        let v: Vec<f64> = spec
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("--site {spec:?}: {e}"))?;
+        let [inclination_rad, direction_rad, mu] = v[..] else {
+            return Err(format!("--site {spec:?}: want inclination,direction,mu").into());
+        };
+        sites.push(ProbeSite {
+            inclination_rad,
+            direction_rad,
+            mu,
+        });
+    }
+    for &slope in &args.slope {
+        sites.push(ProbeSite {
+            inclination_rad: slope,
+            direction_rad: f64::NAN,
+            mu: 0.7,
+        });
+    }
+    let mut jobs = Vec::new();
+    for r in 0..robots.len() {
+        for &leg in &legs {
+            for &noise in &noises {
+                for site in &sites {
+                    for _ in 0..args.trials {
+                        let mut site = *site;
+                        if site.direction_rad.is_nan() {
+                            site.direction_rad = rng.random_range(0.0..std::f64::consts::TAU);
+                        }
+                        jobs.push(Job {
+                            robot: r,
+                            leg,
+                            noise,
+                            site,
+                            seed: rng.random(),
+                        });
+                    }
+                }
+            }
+        }
+    }
+    println!(
+        "{} trials: {} robot(s) x {} leg(s) x noise {:?} x {} site(s) x {}, seed {}",
+        jobs.len(),
+        robots.len(),
+        legs.len(),
+        noises,
+        sites.len(),
+        args.trials,
+        args.seed
+    );
+    let t_wall = std::time::Instant::now();
+    let results: Vec<Result<TrialRecord, String>> = jobs
+        .par_iter()
+        .map(|job| {
+            let (name, model, base) = &robots[job.robot];
+            let mut settings = base.clone();
+            settings.leg = job.leg;
+            settings.noise_scale = job.noise.max(1e-9);
+            let site = job.site;
+            let normal = haptic_foothold::sim::TileSpec {
+                center_xy_m: [0.0, 0.0],
+                size_xy_m: [1.0, 1.0],
+                center_height_m: 0.0,
+                inclination_rad: site.inclination_rad,
+                direction_rad: site.direction_rad,
+                mu: site.mu,
+            }
+            .normal()
+            .into_inner();
+            let mut watch = Watch {
+                leg: job.leg,
+                normal,
+                ground: Vector3::zeros(),
+                radius: model.leg(job.leg).foot_radius.unwrap_or(0.0),
+                mu_true: site.mu,
+                last_phase: None,
+                was_in_contact: false,
+                touches_seen: 0,
+                slides_seen: 0,
+                first_contact_s: None,
+                slide_start: None,
+                touches: Vec::new(),
+                missed: 0,
+                slides: Vec::new(),
+            };
+            let r = run_exploration_trial_observed(
+                model,
+                &site,
+                &settings,
+                job.noise > 0.0,
+                job.seed,
+                Some(&mut watch),
+            )
+            .map_err(|e| e.to_string())?;
+            // The watch measured offsets from the origin; the tile passes through its centre.
+            let shift = normal.dot(&r.surface_point_W);
+            for t in &mut watch.touches {
+                t.offset_m -= shift;
+            }
+            Ok(TrialRecord {
+                robot: name.clone(),
+                leg: job.leg.short_name(),
+                noise: job.noise,
+                inclination_rad: site.inclination_rad,
+                direction_rad: site.direction_rad,
+                mu_true: site.mu,
+                seed: job.seed,
+                planar: r.estimate.classification.is_planar(),
+                failure: r.estimate.failure.map(|f| format!("{f:?}")),
+                mu_est: r.estimate.mu,
+                slides: r.estimate.slides,
+                touches: watch.touches,
+                missed_touches: watch.missed,
+                slide_records: watch.slides,
+                position_noise_m: r.estimate.position_noise_m,
+                time_s: r.time_s,
+                fell: r.fell,
+            })
+        })
+        .collect();
+    let mut trials = Vec::new();
+    for r in results {
+        match r {
+            Ok(t) => trials.push(t),
+            Err(e) => println!("trial failed: {e}"),
+        }
+    }
+    println!("wall {:.0} s", t_wall.elapsed().as_secs_f64());
+    if args.verbose {
+        for t in &trials {
+            println!(
+                "{} {} noise {} site ({:.3}, {:.3}, {:.2}) seed {}: planar {} failure {:?} mu {:.3} slides {} sigma_p {:.2} mm",
+                t.robot,
+                t.leg,
+                t.noise,
+                t.inclination_rad,
+                t.direction_rad,
+                t.mu_true,
+                t.seed,
+                t.planar,
+                t.failure,
+                t.mu_est,
+                t.slides,
+                t.position_noise_m * 1e3
+            );
+            for x in &t.touches {
+                println!("  touch {x:?}");
+            }
+            for x in &t.slide_records {
+                println!("  slide {x:?}");
+            }
+        }
+    }
+    summarise(&trials);
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_string_pretty(&trials)?)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+fn summarise(trials: &[TrialRecord]) {
+    println!(
+        "\n{:<26} {:>3} {:>5} {:>6} {:>7} {:>8} {:>5} {:>5} {:>9} {:>9} {:>6} {:>7} {:>7} {:>6} {:>6} {:>8} {:>8}",
+        "robot",
+        "leg",
+        "noise",
+        "trials",
+        "planar",
+        "max|off|",
+        "false",
+        "miss",
+        "delay ms",
+        "max dly",
+        "slides",
+        "f.stick",
+        "f.slip",
+        "creep",
+        "cons",
+        "|mu-mu*|",
+        "sigma_p"
+    );
+    let mut keys: Vec<(String, &str, u64)> = trials
+        .iter()
+        .map(|t| (t.robot.clone(), t.leg, (t.noise * 1000.0) as u64))
+        .collect();
+    keys.dedup();
+    keys.sort();
+    keys.dedup();
+    for (robot, leg, noise_k) in keys {
+        let group: Vec<&TrialRecord> = trials
+            .iter()
+            .filter(|t| t.robot == robot && t.leg == leg && (t.noise * 1000.0) as u64 == noise_k)
+            .collect();
+        let n = group.len();
+        let planar = group.iter().filter(|t| t.planar).count();
+        let touches: Vec<&TouchRecord> = group.iter().flat_map(|t| t.touches.iter()).collect();
+        let max_off = touches.iter().map(|t| t.offset_m.abs()).fold(0.0, f64::max);
+        let false_t = touches.iter().filter(|t| t.false_touch).count();
+        let missed: u32 = group.iter().map(|t| t.missed_touches).sum();
+        let delays: Vec<f64> = touches.iter().filter_map(|t| t.delay_s).collect();
+        let mean_delay = delays.iter().sum::<f64>() / delays.len().max(1) as f64;
+        let max_delay = delays.iter().copied().fold(0.0, f64::max);
+        let slides: Vec<&SlideRecord> = group.iter().flat_map(|t| t.slide_records.iter()).collect();
+        let false_stick = slides
+            .iter()
+            .filter(|s| {
+                s.stuck
+                    && s.excess > s.creep_fraction / (1.0 + s.creep_fraction)
+                    && s.true_displacement_m > s.threshold_m
+            })
+            .count();
+        let false_slip = slides
+            .iter()
+            .filter(|s| !s.stuck && s.true_displacement_m.abs() < 2e-4)
+            .count();
+        let creep = slides
+            .iter()
+            .filter(|s| s.excess > 0.0 && s.excess <= s.creep_fraction / (1.0 + s.creep_fraction))
+            .count();
+        let est: Vec<&&TrialRecord> = group.iter().filter(|t| t.slides > 0).collect();
+        let cons = est.iter().filter(|t| t.mu_est <= t.mu_true).count();
+        let err = est
+            .iter()
+            .map(|t| (t.mu_est - t.mu_true).abs())
+            .sum::<f64>()
+            / est.len().max(1) as f64;
+        let sigma = group.iter().map(|t| t.position_noise_m).sum::<f64>() / n.max(1) as f64;
+        let short = robot.rsplit('/').next().unwrap_or(&robot).to_string();
+        println!(
+            "{:<26} {:>3} {:>5.1} {:>6} {:>6.1}% {:>6.2}mm {:>5} {:>5} {:>9.1} {:>9.1} {:>6} {:>7} {:>7} {:>6} {:>5.0}% {:>8.4} {:>6.2}mm",
+            short,
+            leg,
+            noise_k as f64 / 1000.0,
+            n,
+            100.0 * planar as f64 / n.max(1) as f64,
+            max_off * 1e3,
+            false_t,
+            missed,
+            mean_delay * 1e3,
+            max_delay * 1e3,
+            slides.len(),
+            false_stick,
+            false_slip,
+            creep,
+            100.0 * cons as f64 / est.len().max(1) as f64,
+            err,
+            sigma * 1e3
+        );
+    }
+}

@@ -1,0 +1,127 @@
+//! Proprioception on a robot with heavy legs: the momentum observer's foot force stays
+//! near zero while a heavy leg lags its swing target in the air, where the static residual
+//! reads the swing impedance's pull as a ground force; and the exploration's contacts lie
+//! on the true surface.
+#![cfg(feature = "sim")]
+
+use haptic_foothold::locomotion::{RobotFile, static_foot_force};
+use haptic_foothold::sim::observe::{SimObserver, TickView};
+use haptic_foothold::sim::{ProbeSite, TrialSettings, run_exploration_trial_observed};
+use haptic_foothold::wbc::{Leg, RobotData, RobotModel};
+
+fn heavy() -> (RobotModel, TrialSettings) {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/heavy_legs.toml"
+    );
+    let file = RobotFile::load(path).unwrap();
+    let settings = TrialSettings {
+        robot_gait: Some(file.gait.clone()),
+        ..Default::default()
+    };
+    (file.model().unwrap(), settings)
+}
+
+/// The largest ground force along +z each estimate reads while the probing foot is in the
+/// air (no simulated contact for three observer time constants, 60 ms: the estimate of a
+/// touch it just left decays with that lag; its sphere at least 5 mm above the ground).
+struct InTheAir {
+    model: RobotModel,
+    data: RobotData,
+    leg: Leg,
+    radius: f64,
+    observer_max_n: f64,
+    static_max_n: f64,
+    ticks: u32,
+    last_contact_s: f64,
+}
+
+impl SimObserver for InTheAir {
+    fn on_tick(&mut self, tick: &TickView<'_>) {
+        let Some(probe) = tick.probe else {
+            return;
+        };
+        let truth = tick.world.ground_truth();
+        let foot = &truth.feet[self.leg.index()];
+        if foot.normal_force() > 0.0 {
+            self.last_contact_s = truth.time_s;
+        }
+        if truth.time_s - self.last_contact_s < 0.06 || foot.p_WF.z - self.radius < 0.005 {
+            return;
+        }
+        let s = &truth.state;
+        self.model
+            .update(&mut self.data, &s.p_WB, &s.R_WB, &s.q)
+            .unwrap();
+        let observed = probe.observer().foot_force_W(&self.data).z;
+        let residual = static_foot_force(&self.data, self.leg, s).z;
+        self.observer_max_n = self.observer_max_n.max(observed);
+        self.static_max_n = self.static_max_n.max(residual);
+        self.ticks += 1;
+    }
+}
+
+#[test]
+fn a_heavy_leg_lagging_its_swing_reads_no_force_and_touches_the_true_surface() {
+    let (model, base) = heavy();
+    let threshold = base.explorer.detector.force_threshold_n;
+    for leg in [Leg::RightFront, Leg::LeftHind] {
+        let mut settings = base.clone();
+        settings.leg = leg;
+        let radius = model.leg(leg).foot_radius.unwrap_or(0.0);
+        let mut watch = InTheAir {
+            model: model.clone(),
+            data: model.make_data(),
+            leg,
+            radius,
+            observer_max_n: f64::NEG_INFINITY,
+            static_max_n: f64::NEG_INFINITY,
+            ticks: 0,
+            last_contact_s: f64::NEG_INFINITY,
+        };
+        let site = ProbeSite {
+            inclination_rad: 0.0,
+            direction_rad: 0.0,
+            mu: 0.6,
+        };
+        let r = run_exploration_trial_observed(&model, &site, &settings, true, 3, Some(&mut watch))
+            .unwrap();
+        println!(
+            "{}: {} ticks in the air, observer max {:.2} N, static residual max {:.2} N; \
+             planar {}, mu {:.3}",
+            leg.short_name(),
+            watch.ticks,
+            watch.observer_max_n,
+            watch.static_max_n,
+            r.estimate.classification.is_planar(),
+            r.estimate.mu
+        );
+        assert!(watch.ticks > 100, "{} ticks in the air", watch.ticks);
+        // The observer never reaches the touch threshold in the air (noise and the trunk's
+        // own motion, which it neglects, give a few newtons) ...
+        assert!(
+            watch.observer_max_n < threshold,
+            "observer {} N",
+            watch.observer_max_n
+        );
+        // ... where the static residual reads the lagging leg's own pull as a ground force.
+        assert!(
+            watch.static_max_n > threshold,
+            "static {} N, observer {} N",
+            watch.static_max_n,
+            watch.observer_max_n
+        );
+        // Every recorded contact lies on the flat tile (z = 0), within 2 mm.
+        for c in r.estimate.contacts() {
+            let off = c.z - radius;
+            assert!(off.abs() <= 2e-3, "contact {c} is {off} m off the surface");
+        }
+        assert!(r.estimate.classification.is_planar() && !r.fell);
+        assert!(
+            r.estimate.mu <= site.mu,
+            "mu {} above {}",
+            r.estimate.mu,
+            site.mu
+        );
+    }
+}

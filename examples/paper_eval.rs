@@ -8,6 +8,8 @@
 //! robot (a robot file), carried over to its scale; the default is the crate's own robot.
 //! `--list-trials` lists the trials; `--rrd trial.rrd --rrd-trial N` (feature `rerun`) runs
 //! trial `N` alone and writes its 3-D recording for the rerun viewer.
+//! `--friction-by-slope` runs the friction table by slope instead (slopes 0, 0.3, 0.5 rad ×
+//! 8 directions × mu* 0.2–1.0, Bisection); `--noise-scale K` multiplies the sensor noise.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -62,6 +64,154 @@ struct Args {
     /// The trial to record with `--rrd`: its index in `--list-trials` (default 0).
     #[arg(long, requires = "rrd")]
     rrd_trial: Option<usize>,
+    /// Run only the friction-by-slope table instead of the paper's experiments: Bisection
+    /// on slopes 0, 0.3 and 0.5 rad in 8 directions (0, 45, ..., 315 degrees) for mu* 0.2,
+    /// 0.4, 0.6, 0.8 and 1.0, noise on; `--trials` per direction.
+    #[arg(long, conflicts_with_all = ["rrd", "list_trials"])]
+    friction_by_slope: bool,
+    /// Sensor noise as a multiple of the simulator's default (with noise on), in [0, 20].
+    #[arg(long, default_value_t = 1.0)]
+    noise_scale: f64,
+}
+
+#[derive(Serialize, Clone)]
+struct SlopeRow {
+    slope: f64,
+    mu_true: f64,
+    trials: usize,
+    failed: usize,
+    conservative_fraction: f64,
+    abs_err_mean: f64,
+    slides_mean: f64,
+    time_s_mean: f64,
+    stance_slip_max_m: f64,
+}
+
+/// The friction-by-slope table (`--friction-by-slope`).
+fn friction_by_slope(
+    args: &Args,
+    model: &haptic_foothold::wbc::RobotModel,
+    base: &TrialSettings,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let calibrated = sim_explorer_settings().normal_criterion;
+    let bisection = sim_explorer_settings().friction;
+    let slopes = [0.0, 0.3, 0.5];
+    let mus = [0.2, 0.4, 0.6, 0.8, 1.0];
+    let mut specs = Vec::new();
+    let mut keys = Vec::new();
+    for (si, &slope) in slopes.iter().enumerate() {
+        for (mi, &mu) in mus.iter().enumerate() {
+            for d in 0..8 {
+                for t in 0..args.trials {
+                    let seed = args
+                        .seed
+                        .wrapping_mul(100_000)
+                        .wrapping_add((((si * 10 + mi) * 8 + d) * 1000 + t) as u64);
+                    specs.push(TrialSpec {
+                        site: ProbeSite {
+                            inclination_rad: slope,
+                            direction_rad: std::f64::consts::FRAC_PI_4 * d as f64,
+                            mu,
+                        },
+                        criterion: calibrated,
+                        strategy: bisection,
+                        noise: true,
+                        seed,
+                    });
+                    keys.push((si, mi));
+                }
+            }
+        }
+    }
+    println!(
+        "friction by slope: {} explorations (8 directions x {} per row), noise x{}, on {} threads ...",
+        specs.len(),
+        args.trials,
+        args.noise_scale,
+        rayon::current_num_threads()
+    );
+    let wall = std::time::Instant::now();
+    let results = run_trials(model, &specs, base, &|| {});
+    println!("done in {:.0} s wall time", wall.elapsed().as_secs_f64());
+    let mut rows = Vec::new();
+    println!(
+        "\n{:>5} {:>4} {:>6} {:>6} {:>12} {:>9} {:>7} {:>7} {:>10}",
+        "slope",
+        "mu*",
+        "trials",
+        "failed",
+        "conservative",
+        "|mu-mu*|",
+        "slides",
+        "time s",
+        "slip mm"
+    );
+    for (si, &slope) in slopes.iter().enumerate() {
+        for (mi, &mu_true) in mus.iter().enumerate() {
+            let group: Vec<&Result<ExplorationResult, haptic_foothold::sim::SimError>> = keys
+                .iter()
+                .zip(&results)
+                .filter(|(k, _)| **k == (si, mi))
+                .map(|(_, r)| r)
+                .collect();
+            let good: Vec<&ExplorationResult> = group
+                .iter()
+                .filter_map(|r| r.as_ref().ok())
+                .filter(|r| !r.timed_out && r.estimate.failure.is_none() && r.estimate.slides > 0)
+                .collect();
+            let n = good.len().max(1) as f64;
+            let row = SlopeRow {
+                slope,
+                mu_true,
+                trials: group.len(),
+                failed: group.len() - good.len(),
+                conservative_fraction: good.iter().filter(|r| r.estimate.mu <= r.mu_true).count()
+                    as f64
+                    / n,
+                abs_err_mean: good
+                    .iter()
+                    .map(|r| (r.estimate.mu - r.mu_true).abs())
+                    .sum::<f64>()
+                    / n,
+                slides_mean: good.iter().map(|r| r.estimate.slides as f64).sum::<f64>() / n,
+                time_s_mean: good.iter().map(|r| r.time_s).sum::<f64>() / n,
+                stance_slip_max_m: good.iter().map(|r| r.stance_slip_max_m).fold(0.0, f64::max),
+            };
+            println!(
+                "{:>5.1} {:>4.1} {:>6} {:>6} {:>11.0}% {:>9.4} {:>7.1} {:>7.2} {:>10.3}",
+                row.slope,
+                row.mu_true,
+                row.trials,
+                row.failed,
+                100.0 * row.conservative_fraction,
+                row.abs_err_mean,
+                row.slides_mean,
+                row.time_s_mean,
+                row.stance_slip_max_m * 1e3
+            );
+            rows.push(row);
+        }
+    }
+    if let Some(path) = &args.json {
+        #[derive(Serialize)]
+        struct SlopeReport<'a> {
+            robot: Option<&'a Path>,
+            noise_scale: f64,
+            seed: u64,
+            trials_per_direction: usize,
+            rows: &'a [SlopeRow],
+        }
+        let report = SlopeReport {
+            robot: args.robot.as_deref(),
+            noise_scale: args.noise_scale,
+            seed: args.seed,
+            trials_per_direction: args.trials,
+            rows: &rows,
+        };
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
 }
 
 #[derive(Serialize, Clone)]
@@ -242,6 +392,13 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         }
         None => RobotFile::load(RobotFile::quadruped_default_path())?.model()?,
     };
+    if !(0.0..=20.0).contains(&args.noise_scale) {
+        return Err(format!("--noise-scale {} is outside [0, 20]", args.noise_scale).into());
+    }
+    base.noise_scale = args.noise_scale;
+    if args.friction_by_slope {
+        return friction_by_slope(args, &model, &base);
+    }
     let calibrated = sim_explorer_settings().normal_criterion;
     let paper = NormalCriterion::paper();
     let bisection = sim_explorer_settings().friction;

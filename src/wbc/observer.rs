@@ -2,7 +2,7 @@
 //! observer (De Luca and Mattone, 2003) on the leg's three joints.
 //!
 //! The leg's equation of motion with the base held still is
-//! `ṗ = τ − g(q) + ∂T/∂q + τ_ext` with `p = M(q) q̇` ([`LegKinetics`]). The observer
+//! `ṗ = τ − g(q) + ∂T/∂q + τ_ext` with `p = M(q) q̇` ([`super::LegKinetics`]). The observer
 //! `r = K (p(t) − p(t₀) − ∫ (τ − g + ∂T/∂q + r) dt)` then follows the external joint
 //! torque through a first-order filter, `ṙ = K (τ_ext − r)`, without joint accelerations.
 //! The ground reaction on the foot is `f = J⁻ᵀ r` (the foot's contact torques are

@@ -125,3 +125,88 @@ fn a_heavy_leg_lagging_its_swing_reads_no_force_and_touches_the_true_surface() {
         );
     }
 }
+
+/// The crate's robot and trial settings.
+fn quadruped() -> (RobotModel, TrialSettings) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/quadruped.toml");
+    let file = RobotFile::load(path).unwrap();
+    (file.model().unwrap(), TrialSettings::default())
+}
+
+#[test]
+fn a_creeping_slide_is_not_taken_for_a_stick() {
+    // The first Bisection probe is at 0.625 (the prior's median): on mu* 0.61 it is 2.4 %
+    // over, where the foot only creeps. The estimate must stay at or below mu*.
+    for (model, settings) in [quadruped(), heavy()] {
+        let site = ProbeSite {
+            inclination_rad: 0.0,
+            direction_rad: 0.0,
+            mu: 0.61,
+        };
+        let r = haptic_foothold::sim::run_exploration_trial(&model, &site, &settings, true, 11)
+            .unwrap();
+        println!(
+            "{:.1} kg: mu {:.3} after {} slides ({:?})",
+            model.total_mass(),
+            r.estimate.mu,
+            r.estimate.slides,
+            r.slides.first()
+        );
+        let first = r.slides.first().expect("a slide was made");
+        assert!((first.ratio - 0.625).abs() < 1e-6);
+        assert!(
+            !first.stuck,
+            "the creeping first slide read as stuck: {first:?}"
+        );
+        assert!(
+            r.estimate.slides > 0 && r.estimate.mu <= site.mu,
+            "mu {}",
+            r.estimate.mu
+        );
+        assert!(site.mu - r.estimate.mu < 0.05, "mu {}", r.estimate.mu);
+    }
+}
+
+#[test]
+fn slides_with_three_times_the_noise_stay_conservative() {
+    for (model, mut settings) in [quadruped(), heavy()] {
+        settings.noise_scale = 3.0;
+        for (seed, mu) in [(21, 0.45), (22, 0.85)] {
+            let site = ProbeSite {
+                inclination_rad: 0.0,
+                direction_rad: 0.0,
+                mu,
+            };
+            let r =
+                haptic_foothold::sim::run_exploration_trial(&model, &site, &settings, true, seed)
+                    .unwrap();
+            println!(
+                "{:.1} kg, mu* {mu}: mu {:.3}, {} slides, noise {:.2} mm, planar {}",
+                model.total_mass(),
+                r.estimate.mu,
+                r.estimate.slides,
+                r.estimate.position_noise_m * 1e3,
+                r.estimate.classification.is_planar()
+            );
+            assert!(r.estimate.classification.is_planar() && !r.fell);
+            // The noise is measured, not assumed: about three times the default's.
+            assert!(
+                r.estimate.position_noise_m > 1.5e-3,
+                "{}",
+                r.estimate.position_noise_m
+            );
+            assert!(
+                r.estimate.slides > 0 && r.estimate.mu <= mu,
+                "mu {}",
+                r.estimate.mu
+            );
+            for s in &r.slides {
+                // A slide pushed clearly over mu* (beyond its creep fraction) reads as a slip.
+                let excess = 1.0 - mu / s.ratio;
+                if excess > s.creep_fraction / (1.0 + s.creep_fraction) + 0.02 {
+                    assert!(!s.stuck, "slide {s:?} over mu* {mu} read as stuck");
+                }
+            }
+        }
+    }
+}

@@ -35,7 +35,7 @@ pub struct SlideSettings {
     /// Normal force held while settling between slides, N. Default 20.
     pub preload_n: f64,
     /// Time to settle (press with the preload) before each slide, s: its second half,
-    /// with the foot still, gives the slide's start position. Default 0.04.
+    /// with the foot still, gives the slide's start position. Default 0.025.
     pub settle_s: f64,
     /// Smallest displacement along the slide that reads as a slip, m: what a stuck foot
     /// may give (contact and sole compliance) without sliding. Default 0.5e-3.
@@ -55,6 +55,11 @@ pub struct SlideSettings {
     pub max_creep_fraction: f64,
     /// The longest slide, as a multiple of `length_m / speed_mps`, in [1, 20]. Default 4.
     pub max_duration_factor: f64,
+    /// Standard deviation of the tangential force the ground sees against the commanded
+    /// one, N: it blurs the slip edge by `force_sigma_n / largest tangential force` (relative),
+    /// on top of `ratio_sigma`. Default 0.3, measured: on mu* 0.2 (a tangential force of
+    /// about 10 N) the crate's robot slipped at 0.36 % over mu* and stuck at 2.2 % over it.
+    pub force_sigma_n: f64,
 }
 
 impl Default for SlideSettings {
@@ -66,12 +71,13 @@ impl Default for SlideSettings {
             damping_nspm: 150.0,
             max_normal_force_n: 80.0,
             preload_n: 20.0,
-            settle_s: 0.04,
+            settle_s: 0.025,
             slip_displacement_m: 0.5e-3,
             slip_noise_z: 3.0,
             effective_mass_kg: 1.5,
             max_creep_fraction: 0.01,
             max_duration_factor: 4.0,
+            force_sigma_n: 0.3,
         }
     }
 }
@@ -118,6 +124,7 @@ impl SlideSettings {
             20.0,
             "[1, 20]",
         )?;
+        in_range("force_sigma_n", self.force_sigma_n, 0.0, 1e4, "[0, 1e4] N")?;
         Ok(())
     }
 
@@ -470,6 +477,8 @@ struct SlideState {
     t0: f64,
     duration_s: f64,
     end: Window,
+    /// The largest commanded tangential force of the slide so far, N.
+    force_max_n: f64,
 }
 
 /// Sums of positions (relative to a reference) over a window of samples.
@@ -545,6 +554,7 @@ enum Phase {
         t0: f64,
         duration_s: f64,
         end: Window,
+        force_max_n: f64,
     },
     Done,
 }
@@ -934,6 +944,7 @@ impl Explorer {
                         t0: t,
                         duration_s,
                         end: Window::default(),
+                        force_max_n: 0.0,
                     };
                 } else {
                     self.phase = Phase::Settle {
@@ -957,6 +968,7 @@ impl Explorer {
                 t0,
                 duration_s,
                 end,
+                force_max_n,
             } => self.slide_step(
                 m,
                 SlideState {
@@ -967,6 +979,7 @@ impl Explorer {
                     t0,
                     duration_s,
                     end,
+                    force_max_n,
                 },
             ),
         }
@@ -1000,9 +1013,18 @@ impl Explorer {
             );
             let eps_sigma = if slope > 0.0 { noise / slope } else { 0.5 };
             let creep_fraction = eps_c / (1.0 - eps_c);
+            // The force error relative to the slide's largest tangential force: a fixed
+            // error in newtons weighs more on a light slide (low ratio, low normal-force
+            // cap).
+            let force_rel = if st.force_max_n > 0.0 {
+                s.force_sigma_n / st.force_max_n
+            } else {
+                1.0
+            };
+            let edge = eps_sigma / (1.0 - eps_c);
             let likelihood = SlideLikelihood {
                 creep_fraction,
-                extra_sigma: (eps_sigma / (1.0 - eps_c)).min(1.0),
+                extra_sigma: (edge * edge + force_rel * force_rel).sqrt().min(1.0),
             };
             let ratio = mu_k;
             self.friction.observe_slide(stuck, Some(likelihood))?;
@@ -1044,6 +1066,7 @@ impl Explorer {
             t0: st.t0,
             duration_s: st.duration_s,
             end: st.end,
+            force_max_n: st.force_max_n,
         };
         // f_t = d dᵀ [K p~ + D ṗ~]: the impedance force along the slide direction only (a
         // foot that does not move reads no force across it), never pulling back; the normal
@@ -1061,6 +1084,9 @@ impl Explorer {
             // Cap the normal force and scale the tangential one: the ratio stays mu_k.
             f_t *= self.max_normal_force_n / f_n;
             f_n = self.max_normal_force_n;
+        }
+        if let Phase::Slide { force_max_n, .. } = &mut self.phase {
+            *force_max_n = force_max_n.max(f_t.norm());
         }
         Ok(FootCommand {
             position_W: p_des,

@@ -594,9 +594,10 @@ pub fn scale_controller(c: &ControllerSettings, scale: &RobotScale) -> Controlle
 }
 
 /// The explorer's settings tuned on the crate's robot, carried over to a robot of
-/// `scale`: the pattern, hover, slide, retract and search lengths by the length ratio;
-/// the contact force threshold, slide stiffness, damping and forces by the mass ratio.
-/// Speeds, times, probabilities and noise priors (facts of the sensors) are kept.
+/// `scale`: the pattern, hover, slide, retract and search lengths and the slip
+/// displacement floor by the length ratio; the contact force threshold, slide stiffness,
+/// damping, forces, the slide's force error and its default effective mass by the mass
+/// ratio. Speeds, times, probabilities and noise priors (facts of the sensors) are kept.
 pub fn scale_explorer(e: &ExplorerSettings, scale: &RobotScale) -> ExplorerSettings {
     let (l, m) = (scale.length_ratio, scale.mass_ratio);
     let mut e = *e;
@@ -608,6 +609,9 @@ pub fn scale_explorer(e: &ExplorerSettings, scale: &RobotScale) -> ExplorerSetti
     e.slide.damping_nspm *= m;
     e.slide.max_normal_force_n *= m;
     e.slide.preload_n *= m;
+    e.slide.force_sigma_n *= m;
+    e.slide.effective_mass_kg *= m;
+    e.slide.slip_displacement_m *= l;
     e.motion.retract_m *= l;
     e.motion.max_depth_m *= l;
     e

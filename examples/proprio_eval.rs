@@ -123,9 +123,9 @@ struct TrialRecord {
 /// Watches the probing foot against the simulator's contact.
 struct Watch {
     leg: Leg,
-    normal: Vector3<f64>,
-    ground: Vector3<f64>,
     radius: f64,
+    /// The recorded contacts (foot centres), world, m, in the order of `touches`.
+    contacts: Vec<Vector3<f64>>,
     mu_true: f64,
     last_phase: Option<ExplorerPhase>,
     /// The simulator's contact on the probing foot at the previous tick (the tick whose
@@ -177,8 +177,10 @@ impl SimObserver for Watch {
         if est.touches > self.touches_seen {
             for k in self.touches_seen..est.touches {
                 let c = est.contacts_W[k];
+                self.contacts.push(c);
                 self.touches.push(TouchRecord {
-                    offset_m: self.normal.dot(&(c - self.ground)) - self.radius,
+                    // Set after the trial, against the tile's surface.
+                    offset_m: f64::NAN,
                     false_touch: !self.was_in_contact,
                     delay_s: self.first_contact_s.map(|t0| t - t0),
                 });
@@ -360,21 +362,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             settings.leg = job.leg;
             settings.noise_scale = job.noise.max(1e-9);
             let site = job.site;
-            let normal = haptic_foothold::sim::TileSpec {
-                center_xy_m: [0.0, 0.0],
-                size_xy_m: [1.0, 1.0],
-                center_height_m: 0.0,
-                inclination_rad: site.inclination_rad,
-                direction_rad: site.direction_rad,
-                mu: site.mu,
-            }
-            .normal()
-            .into_inner();
             let mut watch = Watch {
                 leg: job.leg,
-                normal,
-                ground: Vector3::zeros(),
                 radius: model.leg(job.leg).foot_radius.unwrap_or(0.0),
+                contacts: Vec::new(),
                 mu_true: site.mu,
                 last_phase: None,
                 was_in_contact: false,
@@ -395,10 +386,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 Some(&mut watch),
             )
             .map_err(|e| e.to_string())?;
-            // The watch measured offsets from the origin; the tile passes through its centre.
-            let shift = normal.dot(&r.surface_point_W);
-            for t in &mut watch.touches {
-                t.offset_m -= shift;
+            // The contacts' offsets from the true surface: the trial's tile, through its
+            // centre with its normal.
+            for (t, c) in watch.touches.iter_mut().zip(&watch.contacts) {
+                t.offset_m = r.normal_true_W.dot(&(c - r.surface_point_W)) - watch.radius;
             }
             Ok(TrialRecord {
                 robot: name.clone(),

@@ -100,25 +100,31 @@ fn swing(
     (max_obs, max_static, last)
 }
 
+/// The foot of `leg` in the start pose of [`swing`] (hip flexion 0.6 rad, knee −1.2 rad,
+/// base at the origin), world, m.
+fn start_foot(model: &RobotModel, leg: Leg) -> Vector3<f64> {
+    let mut data = model.make_data();
+    let mut q = SVector::<f64, 12>::zeros();
+    q[3 * leg.index() + 1] = 0.6;
+    q[3 * leg.index() + 2] = -1.2;
+    model
+        .update(
+            &mut data,
+            &Vector3::zeros(),
+            &UnitQuaternion::identity(),
+            &q,
+        )
+        .unwrap();
+    *data.foot_position(leg)
+}
+
 #[test]
 fn a_leg_lagging_a_far_swing_target_reads_no_force() {
     let model = heavy();
     for leg in [Leg::RightFront, Leg::LeftHind] {
         // A target 7 cm ahead of and 5 cm below where the foot starts (the knee stays
         // bent): the heavy leg lags it.
-        let mut data = model.make_data();
-        let mut q = SVector::<f64, 12>::zeros();
-        q[3 * leg.index() + 1] = 0.6;
-        q[3 * leg.index() + 2] = -1.2;
-        model
-            .update(
-                &mut data,
-                &Vector3::zeros(),
-                &UnitQuaternion::identity(),
-                &q,
-            )
-            .unwrap();
-        let target = data.foot_position(leg) + Vector3::new(0.07, 0.0, -0.05);
+        let target = start_foot(&model, leg) + Vector3::new(0.07, 0.0, -0.05);
         let (obs, stat, _) = swing(&model, leg, target, Vector3::zeros());
         println!(
             "{}: observer {obs:.3} N, static residual {stat:.1} N",
@@ -133,20 +139,8 @@ fn a_leg_lagging_a_far_swing_target_reads_no_force() {
 fn the_observer_converges_to_an_applied_foot_force() {
     let model = heavy();
     let leg = Leg::RightFront;
-    let mut data = model.make_data();
-    let mut q = SVector::<f64, 12>::zeros();
-    q[4] = 0.6;
-    q[5] = -1.2;
-    model
-        .update(
-            &mut data,
-            &Vector3::zeros(),
-            &UnitQuaternion::identity(),
-            &q,
-        )
-        .unwrap();
     // Hold the start position against an upward push of 20 N (and a sideways 5 N).
-    let target = *data.foot_position(leg);
+    let target = start_foot(&model, leg);
     let f_ext = Vector3::new(5.0, 0.0, 20.0);
     let (_, _, last) = swing(&model, leg, target, f_ext);
     assert!(

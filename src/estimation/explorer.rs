@@ -467,7 +467,9 @@ impl Segment {
     }
 }
 
-/// A slide under way (see [`Phase::Slide`]).
+/// A slide under way: along `dir_W` from `anchor_W` (where the command starts) for
+/// `duration_s` from `t0`; `start_W` is the settled mean position (of `start_samples`) the
+/// displacement is measured from, `end` sums the last quarter's positions.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct SlideState {
     anchor_W: Vector3<f64>,
@@ -543,19 +545,8 @@ enum Phase {
         t0: f64,
         still: Window,
     },
-    /// Slide along `dir_W` with ratio `mu_k` from `start_W` (the settled mean position);
-    /// the last quarter's positions are summed in `end`, the model's displacement shape
-    /// over the same samples in `shape_sum_m`.
-    Slide {
-        anchor_W: Vector3<f64>,
-        start_W: Vector3<f64>,
-        start_samples: u32,
-        dir_W: Vector3<f64>,
-        t0: f64,
-        duration_s: f64,
-        end: Window,
-        force_max_n: f64,
-    },
+    /// Slide with ratio `mu_k` (see [`SlideState`]).
+    Slide(SlideState),
     Done,
 }
 
@@ -936,7 +927,7 @@ impl Explorer {
                     self.add_noise(ss, dof);
                     let dir = self.slide_direction();
                     let duration_s = self.plan_slide(still.n);
-                    self.phase = Phase::Slide {
+                    self.phase = Phase::Slide(SlideState {
                         anchor_W: m.position_W,
                         start_W: anchor_W + still.mean(),
                         start_samples: still.n,
@@ -945,7 +936,7 @@ impl Explorer {
                         duration_s,
                         end: Window::default(),
                         force_max_n: 0.0,
-                    };
+                    });
                 } else {
                     self.phase = Phase::Settle {
                         anchor_W,
@@ -960,28 +951,7 @@ impl Explorer {
                     tracking: Tracking::ForceOnly,
                 })
             }
-            Phase::Slide {
-                anchor_W,
-                start_W,
-                start_samples,
-                dir_W,
-                t0,
-                duration_s,
-                end,
-                force_max_n,
-            } => self.slide_step(
-                m,
-                SlideState {
-                    anchor_W,
-                    start_W,
-                    start_samples,
-                    dir_W,
-                    t0,
-                    duration_s,
-                    end,
-                    force_max_n,
-                },
-            ),
+            Phase::Slide(st) => self.slide_step(m, st),
         }
     }
 
@@ -1057,17 +1027,7 @@ impl Explorer {
                 tracking: Tracking::ForceOnly,
             });
         }
-        let anchor_W = st.anchor_W;
-        self.phase = Phase::Slide {
-            anchor_W,
-            start_W: st.start_W,
-            start_samples: st.start_samples,
-            dir_W: st.dir_W,
-            t0: st.t0,
-            duration_s: st.duration_s,
-            end: st.end,
-            force_max_n: st.force_max_n,
-        };
+        self.phase = Phase::Slide(st);
         // f_t = d dᵀ [K p~ + D ṗ~]: the impedance force along the slide direction only (a
         // foot that does not move reads no force across it), never pulling back; the normal
         // part presses with ||f_t|| / mu_k. Taken in full, the part across `d` would be
@@ -1085,8 +1045,8 @@ impl Explorer {
             f_t *= self.max_normal_force_n / f_n;
             f_n = self.max_normal_force_n;
         }
-        if let Phase::Slide { force_max_n, .. } = &mut self.phase {
-            *force_max_n = force_max_n.max(f_t.norm());
+        if let Phase::Slide(st) = &mut self.phase {
+            st.force_max_n = st.force_max_n.max(f_t.norm());
         }
         Ok(FootCommand {
             position_W: p_des,

@@ -479,3 +479,37 @@ fn moves_between_touches_clear_an_unseen_slope() {
     // Without the clearance the moves cut into the slope where it rises toward them.
     assert!(worst_without < -5e-3, "{worst_without}");
 }
+
+#[test]
+fn the_creep_model_matches_its_closed_form_and_grows_with_the_excess() {
+    let s = ExplorerSettings::default().slide;
+    let (t, ratio, mass) = (0.125, 0.6, 1.5);
+    // Uncapped and a tiny excess: the foot barely moves, so x(T) = e/m (D v T²/2 + K v T³/6).
+    let e = 1e-4;
+    let v = s.length_m / t;
+    let closed =
+        e / mass * (s.damping_nspm * v * t * t / 2.0 + s.stiffness_npm * v * t * t * t / 6.0);
+    let (_, final_m) = s.creep_displacement(t, ratio, 1e6, mass, e);
+    assert!(
+        (final_m - closed).abs() <= 0.02 * closed,
+        "{final_m} against {closed}"
+    );
+    // No excess, no travel; more excess, more travel; a heavier foot travels less.
+    assert_eq!(s.creep_displacement(t, ratio, 40.0, mass, 0.0), (0.0, 0.0));
+    assert_eq!(s.creep_displacement(t, ratio, 40.0, mass, -0.1), (0.0, 0.0));
+    let mut last = 0.0;
+    for e in [0.005, 0.01, 0.02, 0.05] {
+        let (window, final_m) = s.creep_displacement(t, ratio, 40.0, mass, e);
+        assert!(
+            window > last && final_m >= window,
+            "{e}: {window} {final_m}"
+        );
+        last = window;
+        let (heavy, _) = s.creep_displacement(t, ratio, 40.0, 3.0 * mass, e);
+        assert!(heavy < window);
+    }
+    // A lower normal-force cap pushes less, so the foot travels less.
+    let (capped, _) = s.creep_displacement(t, ratio, 10.0, mass, 0.02);
+    let (free, _) = s.creep_displacement(t, ratio, 1e6, mass, 0.02);
+    assert!(capped < free);
+}

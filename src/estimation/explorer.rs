@@ -557,7 +557,7 @@ impl Phase {
             Phase::Retract { .. } => ExplorerPhase::Retracting,
             Phase::Approach { .. } => ExplorerPhase::Approaching,
             Phase::Settle { .. } => ExplorerPhase::Settling,
-            Phase::Slide { .. } => ExplorerPhase::Sliding,
+            Phase::Slide(_) => ExplorerPhase::Sliding,
             Phase::Done => ExplorerPhase::Done,
         }
     }
@@ -964,7 +964,6 @@ impl Explorer {
         let tau = (t - st.t0).min(duration);
         let p_des = st.anchor_W + st.dir_W * (speed * tau);
         let v_des = st.dir_W * speed;
-        let project = |x: Vector3<f64>| x - n * n.dot(&x);
         let mu_k = self.friction.next_ratio();
         // Slip is judged from the displacement over the slide's last quarter.
         if t - st.t0 >= 0.75 * duration {
@@ -1027,17 +1026,17 @@ impl Explorer {
                 tracking: Tracking::ForceOnly,
             });
         }
-        self.phase = Phase::Slide(st);
         // f_t = d dᵀ [K p~ + D ṗ~]: the impedance force along the slide direction only (a
         // foot that does not move reads no force across it), never pulling back; the normal
         // part presses with ||f_t|| / mu_k. Taken in full, the part across `d` would be
         // the position and velocity noise alone: it adds to ||f_t|| and so to the normal
         // force without pushing along `d`, and the ratio along the slide falls below mu_k
         // by about (1 - cos θ), θ the noise's angle (4 % at three times the default noise).
-        let along = st.dir_W.dot(&project(
-            s.stiffness_npm * (p_des - m.position_W) + s.damping_nspm * v_des
-                - s.damping_nspm * m.velocity_W,
-        ));
+        // (`d` lies in the fitted plane, so its component needs no projection first.)
+        let along = st.dir_W.dot(
+            &(s.stiffness_npm * (p_des - m.position_W) + s.damping_nspm * v_des
+                - s.damping_nspm * m.velocity_W),
+        );
         let mut f_t = st.dir_W * along.max(0.0);
         let mut f_n = f_t.norm() / mu_k;
         if f_n > self.max_normal_force_n {
@@ -1045,9 +1044,8 @@ impl Explorer {
             f_t *= self.max_normal_force_n / f_n;
             f_n = self.max_normal_force_n;
         }
-        if let Phase::Slide(st) = &mut self.phase {
-            st.force_max_n = st.force_max_n.max(f_t.norm());
-        }
+        st.force_max_n = st.force_max_n.max(f_t.norm());
+        self.phase = Phase::Slide(st);
         Ok(FootCommand {
             position_W: p_des,
             velocity_W: v_des,

@@ -16,7 +16,12 @@
 //!   read as stuck with a ratio more than its creep fraction above `mu*` (outside the
 //!   likelihood's model), a *false slip* a slide that did not move (true displacement under
 //!   0.2 mm) read as slipped; *creep* counts slides within their creep fraction of `mu*`;
-//! - **friction:** the estimate against `mu*`: conservative fraction, `|mu − mu*|`.
+//! - **friction:** the estimate against `mu*`: conservative fraction, `|mu − mu*|`;
+//! - **the slide likelihood fit:** the ratio error, force error and misdetection rate
+//!   that explain the slides' outcomes best (maximum likelihood over a grid, with 95 %
+//!   profile intervals), per robot and noise and pooled: where the defaults of
+//!   `BisectionFriction::ratio_sigma`, `misdetection` and `SlideSettings::force_sigma_n`
+//!   come from.
 //!
 //! `cargo run --release --example proprio_eval -- --robot assets/compact.toml --noise 1
 //! --noise 3 --json out.json`. Every trial is seeded (`--seed`).
@@ -65,6 +70,10 @@ struct Args {
     /// Master seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Run every trial with this trial seed (as printed by `--verbose` and in the JSON)
+    /// instead of seeds drawn from `--seed`: reruns one trial.
+    #[arg(long)]
+    trial_seed: Option<u64>,
     /// Write every touch, slide and trial as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -95,6 +104,12 @@ struct SlideRecord {
     duration_s: f64,
     effective_mass_kg: f64,
     normal_force_cap_n: f64,
+    /// The slide's largest commanded tangential force, N.
+    tangential_force_n: f64,
+    /// The slip edge's relative blur from the displacement noise.
+    edge_sigma: f64,
+    /// The likelihood's extra relative error the explorer used (edge and force).
+    extra_sigma: f64,
     /// The creep model's final displacement at the true excess, m (0 for a stick).
     model_final_m: f64,
 }
@@ -158,15 +173,28 @@ impl SimObserver for Watch {
             let st = &truth.state;
             if model.update(&mut data, &st.p_WB, &st.R_WB, &st.q).is_ok() {
                 let f = probe.observer().foot_force_W(&data);
+                let li = self.leg.index();
+                let limits = model.effort_limits();
+                let use_max = (0..3)
+                    .map(|j| (st.tau_applied[3 * li + j] / limits[3 * li + j]).abs())
+                    .fold(0.0, f64::max);
+                let fn_true = foot.normal_force();
+                let ft_true = (foot.f_W - foot.normal_W * fn_true).norm();
                 println!(
-                    "t {:.4} {:<12} touches {} f_obs ({:+.1} {:+.1} {:+.1}) f_true_n {:.1} foot z {:.4}",
+                    "t {:.4} {:<12} touches {} f_obs ({:+.1} {:+.1} {:+.1}) f_true_n {:.1} ratio_true {:.3} torque_use {:.2} foot z {:.4}",
                     t,
                     phase.name(),
                     est.touches,
                     f.x,
                     f.y,
                     f.z,
-                    foot.normal_force(),
+                    fn_true,
+                    if fn_true > 1.0 {
+                        ft_true / fn_true
+                    } else {
+                        0.0
+                    },
+                    use_max,
                     foot.p_WF.z
                 );
             }
@@ -215,6 +243,9 @@ impl SimObserver for Watch {
                     duration_s: o.duration_s,
                     effective_mass_kg: o.effective_mass_kg,
                     normal_force_cap_n: o.normal_force_cap_n,
+                    tangential_force_n: o.tangential_force_n,
+                    edge_sigma: o.edge_sigma,
+                    extra_sigma: o.extra_sigma,
                     model_final_m: explorer
                         .settings()
                         .slide
@@ -336,7 +367,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                             leg,
                             noise,
                             site,
-                            seed: rng.random(),
+                            seed: {
+                                let drawn: u64 = rng.random();
+                                args.trial_seed.unwrap_or(drawn)
+                            },
                         });
                     }
                 }
@@ -446,6 +480,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     summarise(&trials);
+    fit_likelihood(&trials);
     if let Some(path) = &args.json {
         std::fs::write(path, serde_json::to_string_pretty(&trials)?)?;
         println!("wrote {}", path.display());
@@ -542,4 +577,161 @@ fn summarise(trials: &[TrialRecord]) {
             sigma * 1e3
         );
     }
+}
+
+/// The slide likelihood's free parameters fitted to the slides by maximum likelihood.
+///
+/// Each slide at ratio `r` on `mu*` with its own creep fraction `c`, edge blur `e` and
+/// largest tangential force `F` sticks with probability
+/// `p + (1 − 2p) Φ(((1 + c) mu*/r − 1) / σ)`, `σ² = σ_r² + e² + (σ_f / F)²`: the model
+/// the explorer gives Bisection. The fit is a grid search over the relative ratio error
+/// `σ_r` (`BisectionFriction::ratio_sigma`), the force error `σ_f`
+/// (`SlideSettings::force_sigma_n`, N, on the crate's robot's scale: `F` is divided by
+/// the robot's force scale, which the explorer applied to `force_sigma_n`) and the
+/// misdetection rate `p` (`BisectionFriction::misdetection`). Printed with the profile
+/// bounds where the log-likelihood has dropped by 1.92 (a 95 % interval) for each group
+/// (robot and noise) and all together.
+fn fit_likelihood(trials: &[TrialRecord]) {
+    let sigma_r: Vec<f64> = std::iter::once(0.0)
+        .chain((0..=40).map(|k| 1e-4 * 10f64.powf(k as f64 / 16.0)))
+        .collect();
+    let sigma_f: Vec<f64> = (0..=40).map(|k| 0.05 * k as f64).collect();
+    let p_mis: Vec<f64> = (0..=24)
+        .map(|k| 1e-4 * 10f64.powf(k as f64 / 8.0))
+        .collect();
+    let mut groups: Vec<(String, Option<(String, u64)>)> = trials
+        .iter()
+        .map(|t| {
+            let key = (t.robot.clone(), (t.noise * 1000.0) as u64);
+            (
+                format!("{} x{:.1}", short_name(&t.robot), t.noise),
+                Some(key),
+            )
+        })
+        .collect();
+    groups.sort();
+    groups.dedup();
+    groups.push(("all".to_string(), None));
+    let default_force_sigma = haptic_foothold::estimation::SlideSettings::default().force_sigma_n;
+    println!(
+        "\nslide likelihood fit (MLE; [95 % profile interval]; logL at the fit and at the settings used)"
+    );
+    println!(
+        "{:<28} {:>6} {:>22} {:>22} {:>22} {:>9} {:>9}",
+        "group", "slides", "ratio_sigma", "force_sigma_n", "misdetection", "logL", "logL used"
+    );
+    for (name, key) in groups {
+        // (stuck, mu*/r, c, e², F on the crate's robot's scale)
+        let slides: Vec<(bool, f64, f64, f64, f64)> = trials
+            .iter()
+            .filter(|t| {
+                key.as_ref()
+                    .is_none_or(|(r, n)| &t.robot == r && (t.noise * 1000.0) as u64 == *n)
+            })
+            .flat_map(|t| {
+                t.slide_records.iter().map(move |s| {
+                    // The explorer's force error was force_sigma_n × the robot's force
+                    // scale: recover the scale from the likelihood it used (extra² − e²)
+                    // and fit on the crate's robot's scale.
+                    let used_n = (s.extra_sigma * s.extra_sigma - s.edge_sigma * s.edge_sigma)
+                        .max(0.0)
+                        .sqrt()
+                        * s.tangential_force_n;
+                    let scale = used_n / default_force_sigma;
+                    (
+                        s.stuck,
+                        s.mu_true / s.ratio,
+                        s.creep_fraction,
+                        s.edge_sigma * s.edge_sigma,
+                        s.tangential_force_n / scale.max(1e-9),
+                    )
+                })
+            })
+            .filter(|s| s.4 > 0.0)
+            .collect();
+        if slides.is_empty() {
+            continue;
+        }
+        let log_l = |sr: f64, sf: f64, p: f64| -> f64 {
+            slides
+                .iter()
+                .map(|&(stuck, q, c, e2, f)| {
+                    let sigma = (sr * sr + e2 + (sf / f) * (sf / f)).sqrt().max(1e-9);
+                    let phi = 0.5
+                        * statrs::function::erf::erfc(
+                            -((1.0 + c) * q - 1.0) / sigma / std::f64::consts::SQRT_2,
+                        );
+                    let p1 = p + (1.0 - 2.0 * p) * phi;
+                    let like = if stuck { p1 } else { 1.0 - p1 };
+                    like.max(1e-300).ln()
+                })
+                .sum()
+        };
+        let mut table = vec![f64::NEG_INFINITY; sigma_r.len() * sigma_f.len() * p_mis.len()];
+        let mut best = (f64::NEG_INFINITY, 0, 0, 0);
+        for (i, &sr) in sigma_r.iter().enumerate() {
+            for (j, &sf) in sigma_f.iter().enumerate() {
+                for (k, &p) in p_mis.iter().enumerate() {
+                    let l = log_l(sr, sf, p);
+                    table[(i * sigma_f.len() + j) * p_mis.len() + k] = l;
+                    if l > best.0 {
+                        best = (l, i, j, k);
+                    }
+                }
+            }
+        }
+        let at = |i: usize, j: usize, k: usize| table[(i * sigma_f.len() + j) * p_mis.len() + k];
+        let cut = best.0 - 1.92;
+        let interval = |grid: &[f64], which: usize| -> (f64, f64) {
+            let inside: Vec<f64> = (0..grid.len())
+                .filter(|&g| {
+                    let mut m = f64::NEG_INFINITY;
+                    for i in 0..sigma_r.len() {
+                        for j in 0..sigma_f.len() {
+                            for k in 0..p_mis.len() {
+                                let idx = [i, j, k][which];
+                                if idx == g {
+                                    m = m.max(at(i, j, k));
+                                }
+                            }
+                        }
+                    }
+                    m >= cut
+                })
+                .map(|g| grid[g])
+                .collect();
+            (
+                inside.first().copied().unwrap_or(f64::NAN),
+                inside.last().copied().unwrap_or(f64::NAN),
+            )
+        };
+        let (r_lo, r_hi) = interval(&sigma_r, 0);
+        let (f_lo, f_hi) = interval(&sigma_f, 1);
+        let (p_lo, p_hi) = interval(&p_mis, 2);
+        let used = {
+            let b = haptic_foothold::estimation::BisectionFriction::default();
+            let s = haptic_foothold::estimation::SlideSettings::default();
+            log_l(b.ratio_sigma, s.force_sigma_n, b.misdetection)
+        };
+        println!(
+            "{:<28} {:>6} {:>7.4} [{:.4}, {:.4}] {:>7.2} [{:.2}, {:.2}] {:>7.4} [{:.4}, {:.4}] {:>9.1} {:>9.1}",
+            name,
+            slides.len(),
+            sigma_r[best.1],
+            r_lo,
+            r_hi,
+            sigma_f[best.2],
+            f_lo,
+            f_hi,
+            p_mis[best.3],
+            p_lo,
+            p_hi,
+            best.0,
+            used
+        );
+    }
+}
+
+fn short_name(robot: &str) -> String {
+    robot.rsplit('/').next().unwrap_or(robot).to_string()
 }

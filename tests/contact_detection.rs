@@ -114,6 +114,14 @@ fn detector_rejects_bad_numbers_and_settings() {
             debounce_samples: 0,
             ..Default::default()
         },
+        ContactDetectorSettings {
+            max_contact_error_m: 0.0,
+            ..Default::default()
+        },
+        ContactDetectorSettings {
+            max_contact_error_m: f64::NAN,
+            ..Default::default()
+        },
     ] {
         assert!(ContactDetector::new(s).is_err());
     }

@@ -4,7 +4,7 @@
 use haptic_foothold::estimation::synthetic::slope_normal;
 use haptic_foothold::estimation::{
     Classification, EstimationError, ExplorationFailure, Explorer, ExplorerPhase, ExplorerSettings,
-    FootCommand, FootMeasurement, FrictionStrategy, NormalCriterion, Tracking,
+    FootCommand, FootMeasurement, FrictionStrategy, NormalCriterion, SlideSettings, Tracking,
 };
 use nalgebra::{Unit, Vector3};
 
@@ -484,15 +484,36 @@ fn moves_between_touches_clear_an_unseen_slope() {
 fn the_creep_model_matches_its_closed_form_and_grows_with_the_excess() {
     let s = ExplorerSettings::default().slide;
     let (t, ratio, mass) = (0.125, 0.6, 1.5);
-    // Uncapped and a tiny excess: the foot barely moves, so x(T) = e/m (D v T²/2 + K v T³/6).
+    // Uncapped and a tiny excess: the foot barely moves, so the impedance force is
+    // f_raw(t) = D v + K v t. Unfiltered, x(T) = e/m (D v T²/2 + K v T³/6).
     let e = 1e-4;
     let v = s.length_m / t;
-    let closed =
-        e / mass * (s.damping_nspm * v * t * t / 2.0 + s.stiffness_npm * v * t * t * t / 6.0);
-    let (_, final_m) = s.creep_displacement(t, ratio, 1e6, mass, e);
+    let (k, d) = (s.stiffness_npm, s.damping_nspm);
+    let unfiltered = SlideSettings {
+        force_filter_s: 0.0,
+        ..s
+    };
+    let closed = e / mass * (d * v * t * t / 2.0 + k * v * t * t * t / 6.0);
+    let (_, final_m) = unfiltered.creep_displacement(t, ratio, 1e6, mass, e);
     assert!(
         (final_m - closed).abs() <= 0.02 * closed,
         "{final_m} against {closed}"
+    );
+    // Filtered with time constant tau from f0 = ratio × preload:
+    // f(t) = f_raw(t) − K v tau + c e^(−t/tau), c = f0 − D v + K v tau, so
+    // x(T) = e/m (D v T²/2 + K v T³/6 − K v tau T²/2 + c tau (T − tau (1 − e^(−T/tau)))).
+    let tau = s.force_filter_s;
+    assert!(tau > 0.0);
+    let f0 = s.initial_force(ratio, 1e6);
+    assert_eq!(f0, ratio * s.preload_n);
+    let c = f0 - d * v + k * v * tau;
+    let closed_filtered = e / mass
+        * (d * v * t * t / 2.0 + k * v * t * t * t / 6.0 - k * v * tau * t * t / 2.0
+            + c * tau * (t - tau * (1.0 - (-t / tau).exp())));
+    let (_, final_m) = s.creep_displacement(t, ratio, 1e6, mass, e);
+    assert!(
+        (final_m - closed_filtered).abs() <= 0.02 * closed_filtered,
+        "{final_m} against {closed_filtered}"
     );
     // No excess, no travel; more excess, more travel; a heavier foot travels less.
     assert_eq!(s.creep_displacement(t, ratio, 40.0, mass, 0.0), (0.0, 0.0));

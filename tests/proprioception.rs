@@ -210,3 +210,64 @@ fn slides_with_three_times_the_noise_stay_conservative() {
         }
     }
 }
+
+/// At three times the noise the slide's impedance force carries `K σ_p + D σ_v` of noise
+/// per tick, and the normal force follows it at the ratio: unfiltered, the contact force
+/// chattered between nothing and 40 N at 400 Hz, and on mu* 1.0 slides 10–30 % below mu*
+/// slid 4–27 mm (this trial, found by `proprio_eval`, estimated 0.83). Filtered
+/// (`SlideSettings::force_filter_s`), no slide clearly below mu* moves and the estimate
+/// lands within 0.05 below mu*.
+#[test]
+fn a_noisy_slide_force_does_not_chatter_the_foot_off_its_stick() {
+    let (model, mut settings) = quadruped();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/quadruped.toml");
+    settings.robot_gait = Some(RobotFile::load(path).unwrap().gait);
+    settings.leg = Leg::LeftHind;
+    settings.noise_scale = 3.0;
+    let mu = 1.0;
+    let site = ProbeSite {
+        inclination_rad: 0.0,
+        direction_rad: 0.0,
+        mu,
+    };
+    let run = |settings: &TrialSettings| {
+        haptic_foothold::sim::run_exploration_trial(
+            &model,
+            &site,
+            settings,
+            true,
+            785977769701668047,
+        )
+        .unwrap()
+    };
+    let r = run(&settings);
+    for s in &r.slides {
+        println!(
+            "ratio {:.4} stuck {} displacement {:.2} mm",
+            s.ratio,
+            s.stuck,
+            s.displacement_m * 1e3
+        );
+        if s.ratio < 0.95 * mu {
+            assert!(s.stuck, "slide {s:?} 5 % below mu* {mu} read as a slip");
+        }
+    }
+    assert!(!r.fell && r.estimate.slides > 0);
+    assert!(
+        r.estimate.mu <= mu && r.estimate.mu >= mu - 0.05,
+        "mu {}",
+        r.estimate.mu
+    );
+    // The same trial unfiltered: the chatter is what the filter removes.
+    let mut unfiltered = settings.clone();
+    unfiltered.explorer.slide.force_filter_s = 0.0;
+    let u = run(&unfiltered);
+    assert!(
+        u.slides.iter().any(|s| s.ratio < 0.95 * mu && !s.stuck),
+        "unfiltered slides {:?}",
+        u.slides
+            .iter()
+            .map(|s| (s.ratio, s.stuck))
+            .collect::<Vec<_>>()
+    );
+}

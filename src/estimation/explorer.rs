@@ -15,7 +15,8 @@ use super::friction::{FrictionEstimator, FrictionStrategy, SlideLikelihood};
 use super::normal::NormalCriterion;
 use super::plane::{Classification, PlaneFitSettings, fit_plane};
 use super::touch::{
-    ContactDetector, ContactDetectorSettings, MAX_CONTACT_WINDOW, MAX_TOUCHES, TouchPattern,
+    CONTACT_ERROR_Z, ContactDetector, ContactDetectorSettings, MAX_CONTACT_WINDOW, MAX_TOUCHES,
+    TouchPattern,
 };
 
 /// Settings of the sliding probes.
@@ -57,9 +58,19 @@ pub struct SlideSettings {
     pub max_duration_factor: f64,
     /// Standard deviation of the tangential force the ground sees against the commanded
     /// one, N: it blurs the slip edge by `force_sigma_n / largest tangential force` (relative),
-    /// on top of `ratio_sigma`. Default 0.3, measured: on mu* 0.2 (a tangential force of
-    /// about 10 N) the crate's robot slipped at 0.36 % over mu* and stuck at 2.2 % over it.
+    /// on top of `ratio_sigma`. Default 0.25: the largest per-group estimate of the
+    /// likelihood fit described at
+    /// [`crate::estimation::BisectionFriction::ratio_sigma`] (pooled 95 % interval
+    /// [0, 0.15] N), on the crate's robot's scale (the layer scales it by the robot's mass).
     pub force_sigma_n: f64,
+    /// Time constant of the first-order low-pass filter on the slide's tangential force
+    /// command, s (0: none). The impedance force carries the position and velocity noise
+    /// (`K σ_p` and `D σ_v` per tick); the normal force follows it at the ratio, so
+    /// unfiltered it chatters between nothing and several times its mean and the foot
+    /// slides on the chatter below `mu*`. A filter of `τ` passes `√(Δt / 2τ)` of white
+    /// noise at tick `Δt` (a quarter at 400 Hz for the default 0.02) and delays the force by
+    /// `τ`, a tenth of the shortest slide; the creep model includes it. Default 0.02.
+    pub force_filter_s: f64,
 }
 
 impl Default for SlideSettings {
@@ -77,7 +88,8 @@ impl Default for SlideSettings {
             effective_mass_kg: 1.5,
             max_creep_fraction: 0.01,
             max_duration_factor: 4.0,
-            force_sigma_n: 0.3,
+            force_sigma_n: 0.25,
+            force_filter_s: 0.02,
         }
     }
 }
@@ -125,6 +137,7 @@ impl SlideSettings {
             "[1, 20]",
         )?;
         in_range("force_sigma_n", self.force_sigma_n, 0.0, 1e4, "[0, 1e4] N")?;
+        in_range("force_filter_s", self.force_filter_s, 0.0, 1.0, "[0, 1] s")?;
         Ok(())
     }
 
@@ -133,7 +146,8 @@ impl SlideSettings {
     }
 
     /// The creep model of a slide: a foot of effective mass `mass_kg` pushed with the
-    /// impedance law `f = K (v t − x) + D (v − ẋ)` (speed `v = length_m / duration_s`),
+    /// impedance law `f = K (v t − x) + D (v − ẋ)` (speed `v = length_m / duration_s`)
+    /// through the low-pass filter `force_filter_s` (started at [`Self::initial_force`]),
     /// its normal force `f / ratio` capped at `normal_cap_n` (the tangential force then
     /// `ratio × cap`), on ground of `mu* = (1 − excess) ratio`: the net force is
     /// `excess × f`, so `m ẍ = excess f`. Integrated over 200 steps from rest. Returns the
@@ -152,12 +166,15 @@ impl SlideSettings {
         let v = self.length_m / duration_s;
         let dt = duration_s / STEPS as f64;
         let f_max = normal_cap_n * ratio;
+        let alpha = self.filter_gain(dt);
+        let mut f_filt = self.initial_force(ratio, normal_cap_n);
         let (mut x, mut xd) = (0.0_f64, 0.0_f64);
         let (mut sum, mut n) = (0.0, 0);
         for k in 0..STEPS {
             let t = k as f64 * dt;
-            let f =
-                (self.stiffness_npm * (v * t - x) + self.damping_nspm * (v - xd)).clamp(0.0, f_max);
+            let raw = self.stiffness_npm * (v * t - x) + self.damping_nspm * (v - xd);
+            f_filt += alpha * (raw - f_filt);
+            let f = f_filt.clamp(0.0, f_max);
             xd += excess.max(0.0) * f / mass_kg * dt;
             x += xd * dt;
             if t + dt >= 0.75 * duration_s {
@@ -166,6 +183,22 @@ impl SlideSettings {
             }
         }
         (sum / n.max(1) as f64, x)
+    }
+
+    /// The tangential force a slide at `ratio` starts from, N: the one whose normal force
+    /// is the settling's preload (capped), so the foot is not unloaded when it starts.
+    pub fn initial_force(&self, ratio: f64, normal_cap_n: f64) -> f64 {
+        ratio * self.preload_n.min(normal_cap_n)
+    }
+
+    /// The force filter's gain over a step of `dt` s: `1 − exp(−dt / force_filter_s)`
+    /// (1 without a filter).
+    fn filter_gain(&self, dt: f64) -> f64 {
+        if self.force_filter_s > 0.0 {
+            1.0 - (-dt.max(0.0) / self.force_filter_s).exp()
+        } else {
+            1.0
+        }
     }
 
     /// The smallest excess whose window displacement reaches `threshold_m` (bisection on
@@ -359,6 +392,15 @@ pub struct SlideOutcome {
     pub effective_mass_kg: f64,
     /// The normal-force cap in force, N.
     pub normal_force_cap_n: f64,
+    /// The slide's largest commanded tangential force, N (the scale of the force error).
+    pub tangential_force_n: f64,
+    /// The slip edge's relative blur from the displacement noise (the noise over the creep
+    /// model's slope at the edge, relative to the ratio).
+    pub edge_sigma: f64,
+    /// The likelihood's extra relative ratio error of this slide, on top of
+    /// [`crate::estimation::BisectionFriction::ratio_sigma`]: `edge_sigma` and
+    /// `force_sigma_n / tangential_force_n` in quadrature, at most 1.
+    pub extra_sigma: f64,
 }
 
 /// Why an exploration ended without a usable estimate of the whole foothold.
@@ -481,6 +523,10 @@ struct SlideState {
     end: Window,
     /// The largest commanded tangential force of the slide so far, N.
     force_max_n: f64,
+    /// The filtered tangential force along `dir_W`, N ([`SlideSettings::force_filter_s`]).
+    force_filt_n: f64,
+    /// Time of the previous tick of the slide, s.
+    t_prev: f64,
 }
 
 /// Sums of positions (relative to a reference) over a window of samples.
@@ -762,12 +808,22 @@ impl Explorer {
         }
     }
 
+    /// The standard deviation a contact's mean is averaged down to, m: the plane fit's
+    /// contact noise [`PlaneFitSettings::contact_noise_sigma_m`], at most
+    /// [`ContactDetectorSettings::max_contact_error_m`] over [`CONTACT_ERROR_Z`].
+    fn contact_target_sigma(&self) -> f64 {
+        self.settings
+            .plane
+            .contact_noise_sigma_m
+            .min(self.settings.detector.max_contact_error_m / CONTACT_ERROR_Z)
+    }
+
     /// Samples to average a contact over: enough for the measured per-sample noise to
-    /// give the contact noise [`PlaneFitSettings::contact_noise_sigma_m`],
-    /// `(sigma_p / sigma_c)²`, at least the debounce and at most 64.
+    /// give [`Self::contact_target_sigma`], `(sigma_p / sigma_c)²`, at least the debounce
+    /// and at most 64.
     fn contact_window(&self) -> u32 {
         let debounce = self.settings.detector.debounce_samples;
-        let r = self.position_noise_m() / self.settings.plane.contact_noise_sigma_m;
+        let r = self.position_noise_m() / self.contact_target_sigma();
         ((r * r).ceil() as u32).clamp(debounce, MAX_CONTACT_WINDOW.max(debounce))
     }
 
@@ -874,8 +930,7 @@ impl Explorer {
                     self.detector.set_baseline(m.force_W.dot(&n));
                     let window = self.contact_window();
                     self.detector.set_window(window);
-                    self.detector
-                        .set_target_sigma(self.settings.plane.contact_noise_sigma_m);
+                    self.detector.set_target_sigma(self.contact_target_sigma());
                     self.min_window = self.min_window.min(window);
                 }
                 Ok(impedance(p, v))
@@ -936,6 +991,9 @@ impl Explorer {
                         duration_s,
                         end: Window::default(),
                         force_max_n: 0.0,
+                        force_filt_n: s
+                            .initial_force(self.friction.next_ratio(), self.max_normal_force_n),
+                        t_prev: t,
                     });
                 } else {
                     self.phase = Phase::Settle {
@@ -991,9 +1049,10 @@ impl Explorer {
                 1.0
             };
             let edge = eps_sigma / (1.0 - eps_c);
+            let extra_sigma = (edge * edge + force_rel * force_rel).sqrt().min(1.0);
             let likelihood = SlideLikelihood {
                 creep_fraction,
-                extra_sigma: (edge * edge + force_rel * force_rel).sqrt().min(1.0),
+                extra_sigma,
             };
             let ratio = mu_k;
             self.friction.observe_slide(stuck, Some(likelihood))?;
@@ -1007,6 +1066,9 @@ impl Explorer {
                 duration_s: duration,
                 effective_mass_kg: self.slide_mass_kg,
                 normal_force_cap_n: self.max_normal_force_n,
+                tangential_force_n: st.force_max_n,
+                edge_sigma: edge,
+                extra_sigma,
             });
             self.report.slides = self.friction.slides();
             self.slide_sign = -self.slide_sign;
@@ -1033,11 +1095,14 @@ impl Explorer {
         // force without pushing along `d`, and the ratio along the slide falls below mu_k
         // by about (1 - cos θ), θ the noise's angle (4 % at three times the default noise).
         // (`d` lies in the fitted plane, so its component needs no projection first.)
+        // Filtered (see `SlideSettings::force_filter_s`), as in the creep model.
         let along = st.dir_W.dot(
             &(s.stiffness_npm * (p_des - m.position_W) + s.damping_nspm * v_des
                 - s.damping_nspm * m.velocity_W),
         );
-        let mut f_t = st.dir_W * along.max(0.0);
+        st.force_filt_n += s.filter_gain(t - st.t_prev) * (along - st.force_filt_n);
+        st.t_prev = t;
+        let mut f_t = st.dir_W * st.force_filt_n.max(0.0);
         let mut f_n = f_t.norm() / mu_k;
         if f_n > self.max_normal_force_n {
             // Cap the normal force and scale the tangential one: the ratio stays mu_k.

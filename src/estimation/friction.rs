@@ -57,9 +57,16 @@ pub struct BisectionFriction {
     pub mu_hi: f64,
     /// Grid cells over `[mu_lo, mu_hi]` (8 to 100 000). Default 460 (0.0025 wide).
     pub grid_cells: usize,
-    /// Relative standard deviation of the applied force ratio. Default 0.02.
+    /// Relative standard deviation of the applied force ratio. Default 0.013: fitted by
+    /// maximum likelihood to the simulator's slides (`examples/proprio_eval`, which
+    /// prints the fit), the largest of the per-group estimates over the crate's robot, the
+    /// compact robot and a heavy-legged test robot at the default and three times the
+    /// sensor noise (about 330 slides per group; the pooled 95 % interval was
+    /// [0.0075, 0.0115]).
     pub ratio_sigma: f64,
-    /// Probability that the slip detector gives the wrong answer, in [0, 0.5). Default 0.03.
+    /// Probability that the slip detector gives the wrong answer, in [0, 0.5). Default
+    /// 0.024: the largest per-group estimate of the same fit (pooled [0.003, 0.010]). What
+    /// it mostly covers are slips a few percent below `mu*`, the safe side.
     pub misdetection: f64,
     /// Relative excess `c` of the ratio over `mu*` below which a slide creeps too slowly to
     /// read as a slip, in [0, 0.5). Default 0.03 (measured in the simulator: at 1.7 %
@@ -81,8 +88,8 @@ impl Default for BisectionFriction {
             mu_lo: 0.05,
             mu_hi: 1.2,
             grid_cells: 460,
-            ratio_sigma: 0.02,
-            misdetection: 0.03,
+            ratio_sigma: 0.013,
+            misdetection: 0.024,
             creep_fraction: 0.03,
             probe_quantile: 0.5,
             confidence: 0.95,

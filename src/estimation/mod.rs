@@ -35,5 +35,6 @@ pub use normal::{
 };
 pub use plane::{Classification, PlaneFit, PlaneFitSettings, fit_plane};
 pub use touch::{
-    ContactDetector, ContactDetectorSettings, MAX_TOUCHES, TouchPattern, WindowScatter,
+    CONTACT_ERROR_Z, ContactDetector, ContactDetectorSettings, MAX_CONTACT_WINDOW, MAX_TOUCHES,
+    TouchPattern, WindowScatter,
 };

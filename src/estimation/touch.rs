@@ -136,7 +136,16 @@ pub struct ContactDetectorSettings {
     /// normal speed must be below the speed threshold; the contact position is their mean
     /// foot position. Default 8.
     pub debounce_samples: u32,
+    /// The largest error of a contact position along any axis to allow, m: the explorer
+    /// averages a contact until the standard deviation of its mean is at most this over
+    /// [`CONTACT_ERROR_Z`] (and at most the plane fit's contact noise), so a contact lies
+    /// beyond it about once in 1.7 million. Default 2e-3.
+    pub max_contact_error_m: f64,
 }
+
+/// Standard deviations of a contact's mean that [`ContactDetectorSettings::max_contact_error_m`]
+/// stands for: 5, a two-sided Gaussian tail of 5.7e-7.
+pub const CONTACT_ERROR_Z: f64 = 5.0;
 
 impl Default for ContactDetectorSettings {
     fn default() -> Self {
@@ -144,6 +153,7 @@ impl Default for ContactDetectorSettings {
             force_threshold_n: 8.0,
             speed_threshold_mps: 0.05,
             debounce_samples: 8,
+            max_contact_error_m: 2e-3,
         }
     }
 }
@@ -163,6 +173,7 @@ impl ContactDetectorSettings {
             10_000.0,
             "[1, 10000]",
         )?;
+        positive("max_contact_error_m", self.max_contact_error_m)?;
         Ok(())
     }
 }

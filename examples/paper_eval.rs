@@ -87,6 +87,19 @@ struct SlopeRow {
     stance_slip_max_m: f64,
 }
 
+/// The friction-by-slope table as a whole: every good trial alike, and its worst row.
+#[derive(Serialize, Clone)]
+struct SlopeTable {
+    trials: usize,
+    failed: usize,
+    conservative_fraction: f64,
+    worst_row_conservative_fraction: f64,
+    abs_err_mean: f64,
+    worst_row_abs_err_mean: f64,
+    slides_mean: f64,
+    worst_row_slides_mean: f64,
+}
+
 /// The friction-by-slope table (`--friction-by-slope`).
 fn friction_by_slope(
     args: &Args,
@@ -192,21 +205,90 @@ fn friction_by_slope(
             rows.push(row);
         }
     }
+    // The whole table: every good trial alike, and the worst row.
+    let all: Vec<(&TrialSpec, &ExplorationResult)> = specs
+        .iter()
+        .zip(&results)
+        .filter_map(|(s, r)| r.as_ref().ok().map(|r| (s, r)))
+        .filter(|(_, r)| !r.timed_out && r.estimate.failure.is_none() && r.estimate.slides > 0)
+        .collect();
+    let n_all = all.len().max(1) as f64;
+    let table = SlopeTable {
+        trials: specs.len(),
+        failed: specs.len() - all.len(),
+        conservative_fraction: all
+            .iter()
+            .filter(|(_, r)| r.estimate.mu <= r.mu_true)
+            .count() as f64
+            / n_all,
+        worst_row_conservative_fraction: rows
+            .iter()
+            .map(|r| r.conservative_fraction)
+            .fold(1.0, f64::min),
+        abs_err_mean: all
+            .iter()
+            .map(|(_, r)| (r.estimate.mu - r.mu_true).abs())
+            .sum::<f64>()
+            / n_all,
+        worst_row_abs_err_mean: rows.iter().map(|r| r.abs_err_mean).fold(0.0, f64::max),
+        slides_mean: all
+            .iter()
+            .map(|(_, r)| r.estimate.slides as f64)
+            .sum::<f64>()
+            / n_all,
+        worst_row_slides_mean: rows.iter().map(|r| r.slides_mean).fold(0.0, f64::max),
+    };
+    println!(
+        "table: {} trials ({} failed), conservative {:.1} % (worst row {:.0} %), |mu-mu*| mean {:.4} (worst row {:.4}), slides mean {:.2} (worst row {:.1})",
+        table.trials,
+        table.failed,
+        100.0 * table.conservative_fraction,
+        100.0 * table.worst_row_conservative_fraction,
+        table.abs_err_mean,
+        table.worst_row_abs_err_mean,
+        table.slides_mean,
+        table.worst_row_slides_mean
+    );
     if let Some(path) = &args.json {
+        #[derive(Serialize)]
+        struct SlopeTrial {
+            inclination_rad: f64,
+            direction_rad: f64,
+            mu_true: f64,
+            seed: u64,
+            mu_est: f64,
+            slides: u32,
+            time_s: f64,
+        }
         #[derive(Serialize)]
         struct SlopeReport<'a> {
             robot: Option<&'a Path>,
             noise_scale: f64,
             seed: u64,
             trials_per_direction: usize,
+            table: &'a SlopeTable,
             rows: &'a [SlopeRow],
+            explorations: Vec<SlopeTrial>,
         }
         let report = SlopeReport {
             robot: args.robot.as_deref(),
             noise_scale: args.noise_scale,
             seed: args.seed,
             trials_per_direction: args.trials,
+            table: &table,
             rows: &rows,
+            explorations: all
+                .iter()
+                .map(|(s, r)| SlopeTrial {
+                    inclination_rad: s.site.inclination_rad,
+                    direction_rad: s.site.direction_rad,
+                    mu_true: r.mu_true,
+                    seed: s.seed,
+                    mu_est: r.estimate.mu,
+                    slides: r.estimate.slides,
+                    time_s: r.time_s,
+                })
+                .collect(),
         };
         std::fs::write(path, serde_json::to_string_pretty(&report)?)?;
         println!("wrote {}", path.display());

@@ -180,8 +180,33 @@ impl SimObserver for Watch {
                     .fold(0.0, f64::max);
                 let fn_true = foot.normal_force();
                 let ft_true = (foot.f_W - foot.normal_W * fn_true).norm();
+                // The command's ratio against the true contact normal (the force on the
+                // robot is minus the foot's push).
+                let command = match tick.legs[li] {
+                    haptic_foothold::wbc::LegCommand::Swing(sc) => {
+                        let c = -sc.f_ff_W;
+                        let nn = if foot.normal_W.norm() > 0.5 {
+                            foot.normal_W
+                        } else {
+                            Vector3::z()
+                        };
+                        let cn = nn.dot(&c);
+                        format!(
+                            " cmd_n {:.1} cmd_ratio {:.3}",
+                            cn,
+                            (c - nn * cn).norm() / cn.max(1e-9)
+                        )
+                    }
+                    _ => String::new(),
+                };
+                let others: Vec<String> = truth
+                    .feet
+                    .iter()
+                    .map(|f| format!("{:.0}", f.normal_force()))
+                    .collect();
+                let command = format!("{command} feet_n {}", others.join(","));
                 println!(
-                    "t {:.4} {:<12} touches {} f_obs ({:+.1} {:+.1} {:+.1}) f_true_n {:.1} ratio_true {:.3} torque_use {:.2} foot z {:.4}",
+                    "t {:.4} {:<12} touches {} f_obs ({:+.1} {:+.1} {:+.1}) f_true_n {:.1} ratio_true {:.3} torque_use {:.2} foot z {:.4}{}",
                     t,
                     phase.name(),
                     est.touches,
@@ -195,7 +220,8 @@ impl SimObserver for Watch {
                         0.0
                     },
                     use_max,
-                    foot.p_WF.z
+                    foot.p_WF.z,
+                    command
                 );
             }
         }

@@ -534,3 +534,64 @@ fn the_creep_model_matches_its_closed_form_and_grows_with_the_excess() {
     let (free, _) = s.creep_displacement(t, ratio, 1e6, mass, 0.02);
     assert!(capped < free);
 }
+
+/// A sphere foot near a step touches the step's edge, and such contacts can fit one plane
+/// (default field, seed 8). A slide that then leaves the fitted plane (here: the foot
+/// drops 1 cm off an edge during the first slide) ends the exploration as `OffPlane`
+/// instead of estimating friction on a surface that is not there; on the plane itself
+/// the same exploration gives its estimate.
+#[test]
+fn a_slide_that_leaves_the_fitted_plane_rejects_the_foothold() {
+    let ground = Ground {
+        normal_left: Vector3::z_axis(),
+        normal_right: Vector3::z_axis(),
+        mu: 0.5,
+        step_m: 0.0,
+    };
+    let p_star = Vector3::new(0.3, -0.2, 0.0);
+    for drop_m in [0.0, 0.01] {
+        let mut ex = Explorer::new(settings(
+            NormalCriterion::calibrated(),
+            FrictionStrategy::bisection(),
+        ))
+        .unwrap();
+        let mut foot = Foot {
+            p: p_star + Vector3::new(0.0, 0.0, 0.08),
+            v: Vector3::zeros(),
+            f: Vector3::zeros(),
+        };
+        ex.start(p_star, foot.p, Vector3::z(), 0.0).unwrap();
+        let (mut t, mut dropped) = (0.0, false);
+        while !ex.is_done() {
+            t += DT;
+            assert!(t < 60.0);
+            let m = FootMeasurement {
+                time_s: t,
+                position_W: foot.p,
+                velocity_W: foot.v,
+                force_W: foot.f,
+            };
+            let cmd = ex.step(&m).unwrap();
+            foot.apply(&ground, &cmd);
+            // From the first slide on, the ground under the foot is `drop_m` lower (the
+            // flat ground is z = 0): it slid off the edge it touched.
+            dropped |= ex.phase() == ExplorerPhase::Sliding;
+            if dropped && matches!(ex.phase(), ExplorerPhase::Sliding | ExplorerPhase::Settling) {
+                foot.p.z = -drop_m;
+            }
+        }
+        let e = ex.estimate();
+        if drop_m == 0.0 {
+            assert_eq!(e.failure, None, "{e:?}");
+            assert!(e.slides > 0 && e.mu <= 0.5);
+        } else {
+            match e.failure {
+                Some(ExplorationFailure::OffPlane { offset_m }) => {
+                    assert!((offset_m + drop_m).abs() < 1e-3, "{offset_m}")
+                }
+                other => panic!("expected OffPlane, got {other:?}"),
+            }
+            assert!(e.cone().is_err());
+        }
+    }
+}

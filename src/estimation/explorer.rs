@@ -404,13 +404,31 @@ pub struct SlideOutcome {
 }
 
 /// Why an exploration ended without a usable estimate of the whole foothold.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum ExplorationFailure {
     /// An approach went `max_depth_m` below the target without a contact.
     NoContact,
     /// The touches never spanned a plane within `max_touches`.
     Collinear,
+    /// A slide left the fitted plane: over the slide's last quarter the foot's centre
+    /// lay this far from the plane through the touches (along its normal, m; negative
+    /// below), beyond [`PLANE_OFFSET_Z`] standard deviations of that mean and at least
+    /// [`crate::estimation::ContactDetectorSettings::max_contact_error_m`]. The touches
+    /// fitted one plane but the patch is not one: a sphere foot near a step touches the
+    /// step's edge, and the centres of such contacts can lie on a ramp that a plane fits
+    /// (seen on the default field, seed 8: a stand point 8 mm from a 2.5 cm step, RMS
+    /// residual 0.2 mm, the foot then slid 9.6 mm off the edge in stance).
+    OffPlane {
+        /// Signed distance of the foot centre from the fitted plane, m.
+        offset_m: f64,
+    },
 }
+
+/// Standard deviations of the foot centre's mean over a slide's last quarter (its
+/// measured position noise and the contact noise of the plane, in quadrature) beyond
+/// which a slide that left the fitted plane ends the exploration
+/// ([`ExplorationFailure::OffPlane`]): 4, a two-sided Gaussian tail of 6e-5 a slide.
+pub const PLANE_OFFSET_Z: f64 = 4.0;
 
 /// The result of exploring one foothold.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -1028,6 +1046,17 @@ impl Explorer {
             st.end.add(m.position_W - st.start_W);
         }
         if t - st.t0 >= duration && st.end.n > 0 {
+            // The foot must still be on the fitted plane (see `ExplorationFailure::OffPlane`).
+            let offset = self.plane_offset(&(st.start_W + st.end.mean()));
+            let offset_sigma = ((self.position_noise_m() / (st.end.n as f64).sqrt()).powi(2)
+                + self.contact_target_sigma().powi(2))
+            .sqrt();
+            if offset.abs()
+                > (PLANE_OFFSET_Z * offset_sigma).max(self.settings.detector.max_contact_error_m)
+            {
+                self.finish(t, Some(ExplorationFailure::OffPlane { offset_m: offset }));
+                return Ok(hold(m.position_W));
+            }
             let displacement = st.dir_W.dot(&st.end.mean());
             let (noise, threshold) = self.slip_threshold(st.start_samples, st.end.n);
             let stuck = displacement < threshold;
@@ -1128,6 +1157,17 @@ impl Explorer {
         let noise = self.position_noise_m()
             * (1.0 / start_samples.max(1) as f64 + 1.0 / end_samples.max(1) as f64).sqrt();
         (noise, s.slip_displacement_m.max(s.slip_noise_z * noise))
+    }
+
+    /// Signed distance of the foot centre `p_W` (world, m) from the plane fitted through
+    /// the touches (their centroid, the estimate's normal), m; positive above.
+    fn plane_offset(&self, p_W: &Vector3<f64>) -> f64 {
+        let k = self.report.touches.max(1);
+        let centroid = self.report.contacts_W[..k]
+            .iter()
+            .fold(Vector3::zeros(), |a, c| a + c)
+            / k as f64;
+        self.report.normal_W.dot(&(p_W - centroid))
     }
 
     /// The coming slide's duration, s: the shortest of `length_m / speed_mps` times 1,

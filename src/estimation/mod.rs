@@ -24,7 +24,7 @@ pub use cone::{FrictionCone, surface_frame};
 pub use error::EstimationError;
 pub use explorer::{
     ExplorationFailure, Explorer, ExplorerPhase, ExplorerSettings, FootCommand, FootMeasurement,
-    FootholdEstimate, MotionSettings, SlideOutcome, SlideSettings, Tracking,
+    FootholdEstimate, MotionSettings, PLANE_OFFSET_Z, SlideOutcome, SlideSettings, Tracking,
 };
 pub use friction::{
     BisectionFriction, FrictionEstimate, FrictionEstimator, FrictionStrategy, PaperFriction,

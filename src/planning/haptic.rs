@@ -136,6 +136,13 @@ pub enum RejectReason {
     Collinear,
     /// The approach found no ground.
     NoContact,
+    /// A slide left the plane the touches fitted
+    /// ([`crate::estimation::ExplorationFailure::OffPlane`]).
+    OffPlane {
+        /// Signed distance of the sliding foot's centre from the fitted plane along its
+        /// normal, m (negative below).
+        offset_m: f64,
+    },
     /// The foot landed off the foothold's plane: its centre stopped this far from where
     /// the plane puts it (along the normal, m; positive above), beyond the gait's
     /// `max_landing_offset_m`. The foot met something else than the explored patch,
@@ -774,6 +781,9 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
             }
             Some(ExplorationFailure::Collinear) => {
                 return Ok(Decision::Rejected(RejectReason::Collinear));
+            }
+            Some(ExplorationFailure::OffPlane { offset_m }) => {
+                return Ok(Decision::Rejected(RejectReason::OffPlane { offset_m }));
             }
             None => {}
         }

@@ -595,3 +595,43 @@ fn a_slide_that_leaves_the_fitted_plane_rejects_the_foothold() {
         }
     }
 }
+
+/// The slides take both in-plane axes of the fitted plane in turn, two slides each: a
+/// patch that is not the plane in one direction is slid across. Their signs keep the foot
+/// over the stand point (checked by `slides_start_from_the_centre_touch_...`).
+#[test]
+fn slides_cross_the_patch_along_both_axes() {
+    let ground = Ground {
+        normal_left: Vector3::z_axis(),
+        normal_right: Vector3::z_axis(),
+        mu: 0.55,
+        step_m: 0.0,
+    };
+    let p_star = Vector3::new(0.1, 0.2, 0.0);
+    let mut dirs: Vec<Vector3<f64>> = Vec::new();
+    let ex = run_observed(
+        settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
+        &ground,
+        p_star,
+        &mut |ex, _| {
+            if let Some(o) = ex.last_slide()
+                && dirs.last() != Some(&o.direction_W)
+            {
+                dirs.push(o.direction_W);
+            }
+        },
+    );
+    assert!(ex.estimate().slides >= 4, "{:?}", ex.estimate());
+    for (k, d) in dirs.iter().enumerate() {
+        assert!((d.norm() - 1.0).abs() < 1e-9 && d.z.abs() < 1e-9, "{d}");
+        if let Some(n) = dirs.get(k + 1) {
+            if k % 2 == 0 {
+                // The pair's second slide: the same axis, either way.
+                assert!((d.dot(n).abs() - 1.0).abs() < 1e-9, "{d} then {n}");
+            } else {
+                // The next pair: the other axis.
+                assert!(d.dot(n).abs() < 1e-9, "{d} then {n}");
+            }
+        }
+    }
+}

@@ -254,7 +254,8 @@ impl SimObserver for Watch {
         if explorer.friction().slides() > self.slides_seen {
             self.slides_seen = explorer.friction().slides();
             if let (Some(o), Some(p0)) = (explorer.last_slide(), self.slide_start.take()) {
-                let dir = o.direction_W;
+                // The slide direction of the slide just judged: the explorer has flipped it.
+                let dir = -explorer.slide_direction();
                 self.slides.push(SlideRecord {
                     ratio: o.ratio,
                     mu_true: self.mu_true,

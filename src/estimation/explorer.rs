@@ -372,8 +372,6 @@ pub struct FootCommand {
 pub struct SlideOutcome {
     /// The tangential/normal force ratio the slide applied.
     pub ratio: f64,
-    /// The slide's direction, world frame (unit).
-    pub direction_W: Vector3<f64>,
     /// Whether the foot stuck (`z = 1`).
     pub stuck: bool,
     /// The foot's measured displacement along the slide direction, m: the mean position
@@ -679,13 +677,8 @@ pub struct Explorer {
     report: FootholdEstimate,
     start_time_s: f64,
     last_time_s: f64,
-    /// Slides started so far (the index of the next one's direction).
-    slide_index: u32,
-    /// The fitted plane's in-plane principal axes (world, unit): the slides take them in
-    /// pairs, `a0, a0, a1, a1, …`.
-    slide_axes_W: [Unit<Vector3<f64>>; 2],
-    /// The next slide's direction (world, unit), see [`Explorer::slide_direction`].
-    next_slide_dir_W: Vector3<f64>,
+    slide_sign: f64,
+    slide_axis_W: Unit<Vector3<f64>>,
     max_normal_force_n: f64,
     last_slide: Option<SlideOutcome>,
     settle_held: bool,
@@ -728,9 +721,8 @@ impl Explorer {
             report: empty_report(),
             start_time_s: 0.0,
             last_time_s: f64::NEG_INFINITY,
-            slide_index: 0,
-            slide_axes_W: [Vector3::x_axis(), Vector3::y_axis()],
-            next_slide_dir_W: Vector3::x(),
+            slide_sign: 1.0,
+            slide_axis_W: Vector3::x_axis(),
             max_normal_force_n: settings.slide.max_normal_force_n,
             last_slide: None,
             settle_held: false,
@@ -891,8 +883,7 @@ impl Explorer {
         self.report.normal_W = self.normal_guess_W;
         self.start_time_s = time_s;
         self.last_time_s = f64::NEG_INFINITY;
-        self.slide_index = 0;
-        self.next_slide_dir_W = Vector3::x();
+        self.slide_sign = 1.0;
         self.max_normal_force_n = self.settings.slide.max_normal_force_n;
         self.settle_held = false;
         self.last_slide = None;
@@ -1096,7 +1087,6 @@ impl Explorer {
             self.friction.observe_slide(stuck, Some(likelihood))?;
             self.last_slide = Some(SlideOutcome {
                 ratio,
-                direction_W: st.dir_W,
                 stuck,
                 displacement_m: displacement,
                 threshold_m: threshold,
@@ -1110,8 +1100,7 @@ impl Explorer {
                 extra_sigma,
             });
             self.report.slides = self.friction.slides();
-            self.slide_index = self.slide_index.wrapping_add(1);
-            self.next_slide_dir_W = self.plan_direction(&(st.start_W + st.end.mean()));
+            self.slide_sign = -self.slide_sign;
             if self.friction.is_done() {
                 self.finish(t, None);
                 return Ok(hold(m.position_W));
@@ -1219,37 +1208,10 @@ impl Explorer {
         self.normal_guess_W.into_inner()
     }
 
-    /// The next slide's direction, world frame (unit): along the fitted plane's in-plane
-    /// principal axes, two slides on each in turn (`a0, a0, a1, a1, …`), so that the
-    /// patch is crossed both ways (a surface that is not the plane in one direction, such
-    /// as the edge of a step near the stand point, is slid across: see
-    /// [`ExplorationFailure::OffPlane`]). The sign alternates, and points back toward the
-    /// stand point when the foot lies more than a quarter slide from it along the axis,
-    /// so the foot stays over the patch it will stand on.
+    /// The next slide's direction, world frame (unit): along the in-plane principal axis
+    /// of the touches, alternating sign, so the foot stays over the touched patch.
     pub fn slide_direction(&self) -> Vector3<f64> {
-        self.next_slide_dir_W
-    }
-
-    /// The direction of slide `slide_index` from the foot at `p_W` (see
-    /// [`Self::slide_direction`]).
-    fn plan_direction(&self, p_W: &Vector3<f64>) -> Vector3<f64> {
-        let k = self.slide_index % 4;
-        let axis = self.slide_axes_W[(k / 2) as usize].into_inner();
-        let quarter = 0.25 * self.settings.slide.length_m;
-        let offset = self
-            .report
-            .stand_point()
-            .map_or(0.0, |c| axis.dot(&(p_W - c)));
-        let sign = if offset > quarter {
-            -1.0
-        } else if offset < -quarter {
-            1.0
-        } else if k % 2 == 0 {
-            1.0
-        } else {
-            -1.0
-        };
-        axis * sign
+        self.slide_axis_W.into_inner() * self.slide_sign
     }
 
     fn on_contact(&mut self, c: Vector3<f64>, t: f64) -> FootCommand {
@@ -1294,8 +1256,7 @@ impl Explorer {
                     || touches >= pattern.max_touches
                     || self.centre == CentreTouch::Made;
                 if ring_done {
-                    self.slide_axes_W = fit.in_plane_axes_W;
-                    self.next_slide_dir_W = fit.in_plane_axes_W[0].into_inner();
+                    self.slide_axis_W = fit.in_plane_axes_W[0];
                     if pattern.centre_touch && self.centre == CentreTouch::NotYet {
                         // Touch where the foot will stand, then fit again with it.
                         self.centre = CentreTouch::Approaching;

@@ -95,6 +95,17 @@ fn run_observed(
     p_star: Vector3<f64>,
     observe: &mut dyn FnMut(&mut Explorer, &FootCommand),
 ) -> Explorer {
+    run_moved(settings, ground, p_star, &mut |ex, cmd, _| observe(ex, cmd))
+}
+
+/// [`run_observed`], whose `observe` may also move the foot after the ground has acted
+/// on its command.
+fn run_moved(
+    settings: ExplorerSettings,
+    ground: &Ground,
+    p_star: Vector3<f64>,
+    observe: &mut dyn FnMut(&mut Explorer, &FootCommand, &mut Foot),
+) -> Explorer {
     let mut ex = Explorer::new(settings).unwrap();
     let mut foot = Foot {
         p: p_star + Vector3::new(0.0, 0.0, 0.08),
@@ -113,8 +124,8 @@ fn run_observed(
             force_W: foot.f,
         };
         let cmd = ex.step(&m).unwrap();
-        observe(&mut ex, &cmd);
         foot.apply(ground, &cmd);
+        observe(&mut ex, &cmd, &mut foot);
     }
     ex
 }
@@ -550,36 +561,21 @@ fn a_slide_that_leaves_the_fitted_plane_rejects_the_foothold() {
     };
     let p_star = Vector3::new(0.3, -0.2, 0.0);
     for drop_m in [0.0, 0.01] {
-        let mut ex = Explorer::new(settings(
-            NormalCriterion::calibrated(),
-            FrictionStrategy::bisection(),
-        ))
-        .unwrap();
-        let mut foot = Foot {
-            p: p_star + Vector3::new(0.0, 0.0, 0.08),
-            v: Vector3::zeros(),
-            f: Vector3::zeros(),
-        };
-        ex.start(p_star, foot.p, Vector3::z(), 0.0).unwrap();
-        let (mut t, mut dropped) = (0.0, false);
-        while !ex.is_done() {
-            t += DT;
-            assert!(t < 60.0);
-            let m = FootMeasurement {
-                time_s: t,
-                position_W: foot.p,
-                velocity_W: foot.v,
-                force_W: foot.f,
-            };
-            let cmd = ex.step(&m).unwrap();
-            foot.apply(&ground, &cmd);
-            // From the first slide on, the ground under the foot is `drop_m` lower (the
-            // flat ground is z = 0): it slid off the edge it touched.
-            dropped |= ex.phase() == ExplorerPhase::Sliding;
-            if dropped && matches!(ex.phase(), ExplorerPhase::Sliding | ExplorerPhase::Settling) {
-                foot.p.z = -drop_m;
-            }
-        }
+        let mut dropped = false;
+        let ex = run_moved(
+            settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
+            &ground,
+            p_star,
+            &mut |ex, _, foot| {
+                // From the first slide on, the ground under the foot is `drop_m` lower
+                // (the flat ground is z = 0): it slid off the edge it touched.
+                dropped |= ex.phase() == ExplorerPhase::Sliding;
+                if dropped && matches!(ex.phase(), ExplorerPhase::Sliding | ExplorerPhase::Settling)
+                {
+                    foot.p.z = -drop_m;
+                }
+            },
+        );
         let e = ex.estimate();
         if drop_m == 0.0 {
             assert_eq!(e.failure, None, "{e:?}");

@@ -22,6 +22,16 @@ struct Ground {
 }
 
 impl Ground {
+    /// Flat ground at z = 0 with friction `mu`.
+    fn flat(mu: f64) -> Self {
+        Self {
+            normal_left: Vector3::z_axis(),
+            normal_right: Vector3::z_axis(),
+            mu,
+            step_m: 0.0,
+        }
+    }
+
     fn normal_at(&self, p: &Vector3<f64>) -> Unit<Vector3<f64>> {
         if p.x >= 0.0 {
             self.normal_right
@@ -275,12 +285,7 @@ fn a_step_inside_the_pattern_is_found_by_the_centre_touch() {
 
 #[test]
 fn slides_start_from_the_centre_touch_and_the_foot_stands_there() {
-    let ground = Ground {
-        normal_left: Vector3::z_axis(),
-        normal_right: Vector3::z_axis(),
-        mu: 0.5,
-        step_m: 0.0,
-    };
+    let ground = Ground::flat(0.5);
     let p_star = Vector3::new(0.3, -0.2, 0.0);
     let mut max_off: f64 = 0.0;
     let ex = run_observed(
@@ -305,12 +310,7 @@ fn slides_start_from_the_centre_touch_and_the_foot_stands_there() {
 #[test]
 fn a_missing_ground_is_reported() {
     // The ground is 0.5 m below the planned foothold: no touch within max_depth.
-    let ground = Ground {
-        normal_left: Vector3::z_axis(),
-        normal_right: Vector3::z_axis(),
-        mu: 0.6,
-        step_m: 0.0,
-    };
+    let ground = Ground::flat(0.6);
     let ex = run(
         settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
         &ground,
@@ -553,12 +553,7 @@ fn the_creep_model_matches_its_closed_form_and_grows_with_the_excess() {
 /// the same exploration gives its estimate.
 #[test]
 fn a_slide_that_leaves_the_fitted_plane_rejects_the_foothold() {
-    let ground = Ground {
-        normal_left: Vector3::z_axis(),
-        normal_right: Vector3::z_axis(),
-        mu: 0.5,
-        step_m: 0.0,
-    };
+    let ground = Ground::flat(0.5);
     let p_star = Vector3::new(0.3, -0.2, 0.0);
     for drop_m in [0.0, 0.01] {
         let mut dropped = false;

@@ -50,14 +50,7 @@ fn swing(
         let mass = kin.mass_matrix;
         let qd_l = mass.try_inverse().unwrap() * p;
         let kin = model.leg_kinetics(leg, &ql, &qd_l);
-        model
-            .update(
-                &mut data,
-                &Vector3::zeros(),
-                &UnitQuaternion::identity(),
-                &q,
-            )
-            .unwrap();
+        update_at_origin(model, &mut data, &q);
         let mut qd = SVector::<f64, 12>::zeros();
         qd.fixed_rows_mut::<3>(3 * li).copy_from(&qd_l);
         let state = RobotState {
@@ -107,15 +100,15 @@ fn start_foot(model: &RobotModel, leg: Leg) -> Vector3<f64> {
     let mut q = SVector::<f64, 12>::zeros();
     q[3 * leg.index() + 1] = 0.6;
     q[3 * leg.index() + 2] = -1.2;
-    model
-        .update(
-            &mut data,
-            &Vector3::zeros(),
-            &UnitQuaternion::identity(),
-            &q,
-        )
-        .unwrap();
+    update_at_origin(model, &mut data, &q);
     *data.foot_position(leg)
+}
+
+/// The kinematics of joint angles `q` with the base at the origin, level.
+fn update_at_origin(model: &RobotModel, data: &mut RobotData, q: &SVector<f64, 12>) {
+    model
+        .update(data, &Vector3::zeros(), &UnitQuaternion::identity(), q)
+        .unwrap();
 }
 
 #[test]

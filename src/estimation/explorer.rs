@@ -1162,11 +1162,9 @@ impl Explorer {
     /// Signed distance of the foot centre `p_W` (world, m) from the plane fitted through
     /// the touches (their centroid, the estimate's normal), m; positive above.
     fn plane_offset(&self, p_W: &Vector3<f64>) -> f64 {
-        let k = self.report.touches.max(1);
-        let centroid = self.report.contacts_W[..k]
-            .iter()
-            .fold(Vector3::zeros(), |a, c| a + c)
-            / k as f64;
+        // Slides come after a planar fit, so there are contacts; without any the offset
+        // is taken from the origin of the world, which no slide reaches.
+        let centroid = self.report.contact_centre().unwrap_or_else(Vector3::zeros);
         self.report.normal_W.dot(&(p_W - centroid))
     }
 

@@ -75,6 +75,7 @@ fn random_settings(rng: &mut ChaCha8Rng) -> HapticPluginSettings {
     HapticPluginSettings {
         lateral_force_fraction: uniform(rng, 0.0, 0.4),
         friction_margin_rad: uniform(rng, 0.0, 0.08),
+        force_error_n: uniform(rng, 0.0, 3.0),
         use_shrunk_cone: rng.random_bool(0.7),
         ..Default::default()
     }

@@ -445,3 +445,53 @@ fn a_leg_that_cannot_be_lifted_is_skipped_for_the_next_one() {
         .expect("a step");
     assert_eq!(next.leg, CRAWL_ORDER[2]);
 }
+
+/// The centre of mass placed `force_floor_margin` inside a support triangle gives every
+/// corner foot at least its floor: the static share of corner `k` is the weight times
+/// the COM's barycentric coordinate `d_k / h_k`. Random triangles, floors and start
+/// points; the floors are active (a share at its floor) on many of them.
+#[test]
+fn a_com_at_the_force_floor_margin_gives_every_foot_its_floor() {
+    use haptic_foothold::planning::{force_floor_margin, support_point};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (mut placed, mut at_floor) = (0, 0);
+    for trial in 0..2000 {
+        let tri: [Vector2<f64>; 3] = std::array::from_fn(|_| {
+            Vector2::new(rng.random_range(-0.4..0.4), rng.random_range(-0.3..0.3))
+        });
+        let weight = rng.random_range(50.0..500.0);
+        let floor: [f64; 3] = std::array::from_fn(|_| rng.random_range(0.0..30.0));
+        let extra = force_floor_margin(&tri, floor, weight);
+        assert!(extra >= 0.0 && extra.is_finite(), "trial {trial}: {extra}");
+        let p = Vector2::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3));
+        let Ok(com) = support_point(&tri, &p, extra) else {
+            continue;
+        };
+        placed += 1;
+        for k in 0..3 {
+            let (a, b) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
+            let len = (b - a).norm();
+            let h = (b - a).perp(&(tri[k] - a)).abs() / len;
+            let d = (b - a).perp(&(com - a)).abs() / len;
+            let share = weight * d / h;
+            assert!(
+                share >= floor[k] - 1e-9 * weight,
+                "trial {trial} corner {k}: share {share} N below its floor {} N",
+                floor[k]
+            );
+            if share < floor[k] + 1e-6 * weight {
+                at_floor += 1;
+            }
+        }
+    }
+    assert!(placed > 500, "only {placed} triangles had room");
+    assert!(at_floor > 100, "only {at_floor} shares at their floor");
+    let tri = [Vector2::zeros(), Vector2::x(), Vector2::y()];
+    let m = force_floor_margin(&tri, [10.0, 0.0, 0.0], 100.0);
+    assert!(
+        (m - 0.1 * std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12,
+        "{m}"
+    );
+    assert_eq!(force_floor_margin(&tri, [10.0; 3], 0.0), 0.0);
+}

@@ -500,3 +500,21 @@ fn the_cap_only_solver_agrees_where_the_stance_holds_without_the_probe() {
     println!("compared {compared}, worst {worst:.2e} N, push-only stances {push_only}");
     assert!(compared > 400 && push_only > 0);
 }
+
+/// With the force error's room (every stance force kept 1.5 N inside its cone), the cap
+/// still matches a bisection with the exact stance SOCP of the same settings.
+#[test]
+fn cap_matches_a_bisection_with_the_force_error_room() {
+    let settings = StanceForceSettings {
+        force_error_n: haptic_foothold::wbc::DEFAULT_FORCE_ERROR_N,
+        ..StanceForceSettings::default()
+    };
+    let (ok, at_max, _, worst) = agreement(settings, 1000, 8);
+    assert!(ok >= 800, "only {ok} instances with a cap");
+    assert!(
+        ok - at_max >= 300,
+        "only {} caps below the max",
+        ok - at_max
+    );
+    assert!(worst <= 1e-3);
+}

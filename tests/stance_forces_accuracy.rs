@@ -499,3 +499,140 @@ fn three_collinear_feet_are_decided_with_the_wrench_rows() {
         "{err:?}"
     );
 }
+
+/// With `force_error_n = e`, every stance force of an exact request is at least `e` from
+/// the boundary of its cone (or of the inscribed pyramid's faces): any force within `e`
+/// of the command is inside the cone. In least squares the room is `e` for a foot whose
+/// share of the wrench without cones (`n·f0`, the closed-form optimum) reaches the apex
+/// offset, and `e n·f0 / apex` below it (no normal force the wrench does not ask for).
+/// The room is active (forces at exactly that distance) on a large share of requests.
+#[test]
+fn force_error_room_keeps_every_force_within_it_inside_its_cone() {
+    use haptic_foothold::wbc::{FrictionModel, apex_offset};
+    let e = 2.0;
+    for model in [FrictionModel::Cone, FrictionModel::InscribedPyramid] {
+        let settings = StanceForceSettings {
+            force_error_n: e,
+            friction_model: model,
+            ..nominal_settings()
+        };
+        let mut solver = StanceForceSolver::new(settings.clone()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        let (mut at_room, mut checked, mut exact_solved) = (0, 0, 0);
+        for trial in 0..400 {
+            let swing = (trial % 2 == 1).then(|| rng.random_range(0..4));
+            let mut feet = random_feet(&mut rng, 0.4);
+            for f in feet.iter_mut() {
+                f.2 = rng.random_range(0.1..1.0);
+            }
+            let inst = instance(&feet, swing, 0.0);
+            let w = Vector6::new(
+                rng.random_range(-80.0..80.0),
+                rng.random_range(-80.0..80.0),
+                rng.random_range(100.0..450.0),
+                rng.random_range(-30.0..30.0),
+                rng.random_range(-30.0..30.0),
+                rng.random_range(-10.0..10.0),
+            );
+            let tracking = if trial % 3 == 0 {
+                Tracking::Exact
+            } else {
+                Tracking::LeastSquares
+            };
+            let sol = match solve(&mut solver, &inst, w, tracking) {
+                Ok(s) => s,
+                Err(WbcError::Infeasible { .. }) if tracking == Tracking::Exact => continue,
+                Err(err) => panic!("trial {trial}: {err}"),
+            };
+            if tracking == Tracking::Exact {
+                exact_solved += 1;
+            }
+            // The least-squares optimum without cones or bounds.
+            let G = grasp_matrix(&inst);
+            let Wm = SMatrix::<f64, 6, 6>::from_diagonal(&Vector6::from(settings.wrench_weights));
+            let H = G.transpose() * Wm * G
+                + SMatrix::<f64, 12, 12>::identity() * settings.regularization;
+            let f0 = H.cholesky().unwrap().solve(&(G.transpose() * Wm * w));
+            for i in 0..4 {
+                let Some(c) = &inst.contacts[i] else {
+                    continue;
+                };
+                let f = sol.f_W[i];
+                let n = c.cone.normal().into_inner();
+                let f_n = n.dot(&f);
+                let mu = sol.mu_used[i];
+                let apex = apex_offset(model, mu, e, settings.max_normal_force_n);
+                // Distance from f to the boundary of the cone (or to the pyramid's
+                // nearest face).
+                let room = match model {
+                    FrictionModel::Cone => {
+                        (mu * f_n - (f - n * f_n).norm()) / (1.0 + mu * mu).sqrt()
+                    }
+                    FrictionModel::InscribedPyramid => {
+                        let k = mu * std::f64::consts::FRAC_1_SQRT_2;
+                        let R = c.cone.frame();
+                        let (a1, a2) = (R.matrix().column(0).dot(&f), R.matrix().column(1).dot(&f));
+                        (k * f_n - a1.abs().max(a2.abs())) / (1.0 + k * k).sqrt()
+                    }
+                };
+                let tol = 1e-6 * f.norm().max(1.0);
+                let (apex, want) = if tracking == Tracking::Exact {
+                    (apex, e)
+                } else {
+                    let share = n.dot(&f0.fixed_rows::<3>(3 * i).into_owned()).max(0.0);
+                    let a = apex.min(share);
+                    (a, e * a / apex)
+                };
+                assert!(
+                    room >= want - tol,
+                    "{model:?} trial {trial} foot {i}: {room} N from the boundary, f_n {f_n}"
+                );
+                assert!(
+                    f_n >= apex - tol,
+                    "{model:?} trial {trial} foot {i}: f_n {f_n} below {apex}"
+                );
+                checked += 1;
+                if want > 0.5 * e && room < want + 1e-3 {
+                    at_room += 1;
+                }
+            }
+        }
+        assert!(checked > 1000, "{model:?}: only {checked} forces checked");
+        assert!(
+            exact_solved > 50,
+            "{model:?}: only {exact_solved} exact requests solved"
+        );
+        assert!(
+            at_room > 150,
+            "{model:?}: only {at_room} forces at the room's edge"
+        );
+    }
+}
+
+/// The apex offset is the room over the sine of the half-angle, zero without room, and
+/// capped at half the largest normal force.
+#[test]
+fn apex_offset_is_the_room_over_the_half_angle_sine() {
+    use haptic_foothold::wbc::{FrictionModel, apex_offset};
+    let mu: f64 = 0.5;
+    let d = apex_offset(FrictionModel::Cone, mu, 1.5, 1000.0);
+    assert!((d - 1.5 / mu.atan().sin()).abs() < 1e-12, "{d}");
+    let k = mu / 2f64.sqrt();
+    let d = apex_offset(FrictionModel::InscribedPyramid, mu, 1.5, 1000.0);
+    assert!((d - 1.5 / k.atan().sin()).abs() < 1e-12, "{d}");
+    assert_eq!(apex_offset(FrictionModel::Cone, mu, 0.0, 1000.0), 0.0);
+    assert_eq!(apex_offset(FrictionModel::Cone, 1e-6, 1.5, 1000.0), 500.0);
+    for bad in [f64::NAN, -0.1, f64::INFINITY, 2e4] {
+        let s = StanceForceSettings {
+            force_error_n: bad,
+            ..nominal_settings()
+        };
+        assert!(
+            matches!(
+                StanceForceSolver::new(s),
+                Err(WbcError::OutOfRange { .. } | WbcError::NonFinite { .. })
+            ),
+            "force_error_n {bad} accepted"
+        );
+    }
+}

@@ -36,7 +36,7 @@ use crate::estimation::{
 };
 use crate::planning::{
     CrawlPlanner, Decision, HapticPlugin, NextStance, PlannedStep, RejectReason, SwingTrajectory,
-    feet_centre, support_point,
+    feet_centre, force_floor_margin, support_point,
 };
 use crate::wbc::{
     Controller, Leg, LegCommand, LegForceObserver, RobotData, RobotModel, RobotState, StanceForces,
@@ -711,6 +711,45 @@ impl HapticCrawl {
         std::array::from_fn(|i| *self.data.foot_position(Leg::ALL[i]))
     }
 
+    /// The extra distance of the centre of mass from the support triangle's edges, m,
+    /// that gives each of the three support feet (all but `lifted`, at the corners `tri`,
+    /// x-y) the normal force its cone's apex offset needs
+    /// ([`crate::wbc::StanceForceSettings::force_error_n`]): standing on three feet, foot
+    /// `i` at height `h_i` over the opposite edge carries `W d / h_i` of the weight `W`
+    /// when the centre of mass is `d` inside that edge, so the offset `a_i` needs
+    /// `d >= a_i h_i / W` ([`force_floor_margin`]). The largest over the three feet (every
+    /// edge gets it). Zero without the room.
+    fn force_floor_margin(&self, lifted: Leg, tri: &[Vector2<f64>; 3]) -> f64 {
+        let c = self.controller.settings();
+        let s = &c.stance;
+        if s.force_error_n <= 0.0 {
+            return 0.0;
+        }
+        let weight = self.controller.model().total_mass() * crate::wbc::model::STANDARD_GRAVITY;
+        let mut floor = [0.0; 3];
+        for (slot, leg) in floor
+            .iter_mut()
+            .zip(Leg::ALL.iter().filter(|&&l| l != lifted))
+        {
+            let LegCommand::Stance(cone) = self.legs[leg.index()] else {
+                continue;
+            };
+            let mu = match s.cone_mode {
+                crate::wbc::ConeMode::Shrunk => cone.shrunk_mu().unwrap_or(0.0),
+                crate::wbc::ConeMode::Nominal => cone.mu(),
+            };
+            let half = mu.atan();
+            let mu = (half - s.friction_margin_rad).max(0.5 * half).tan();
+            *slot = crate::wbc::apex_offset(
+                s.friction_model,
+                mu,
+                s.force_error_n,
+                s.max_normal_force_n,
+            );
+        }
+        force_floor_margin(tri, floor, weight)
+    }
+
     /// Progress of the trunk toward the goal since the start, m, and the distance to cover.
     fn progress(&self, p_WB: &Vector3<f64>) -> (f64, f64) {
         let Some(start) = self.start_W else {
@@ -1144,7 +1183,14 @@ impl HapticCrawl {
         }
         let centre = feet_centre(&feet);
         let margin = self.settings.gait.com_margin_m;
-        let target = match support_point(&tri, &centre.xy(), margin) {
+        // The margin plus the room that lets each support foot carry the smallest normal
+        // force its cone's force-error room needs; where the triangle is too small for
+        // both, the gait's margin alone (the controller then keeps the force floor it
+        // can, as before the room existed).
+        let floor = self.force_floor_margin(step.leg, &tri);
+        let target = match support_point(&tri, &centre.xy(), margin + floor)
+            .or_else(|_| support_point(&tri, &centre.xy(), margin))
+        {
             Ok(p) => p,
             Err(e) => {
                 self.stop_with(StopReason::Planner(e));

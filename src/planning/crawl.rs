@@ -195,6 +195,30 @@ pub fn incentre(a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>) -> (Vector
     (centre, area2 / perimeter)
 }
 
+/// The distance from the support triangle's edges, m, at which the centre of mass gives
+/// each corner foot at least its smallest normal force: standing on the three feet at
+/// `tri` (x-y, m), the foot at corner `k`, at height `h_k` over the opposite edge,
+/// carries `W d / h_k` of the weight `weight_n` (N) when the centre of mass is `d` inside
+/// that edge, so `floor_n[k]` (N) needs `d >= floor_n[k] h_k / W`. The largest over the
+/// corners; zero for a degenerate triangle or a bad weight.
+pub fn force_floor_margin(tri: &[Vector2<f64>; 3], floor_n: [f64; 3], weight_n: f64) -> f64 {
+    let mut extra: f64 = 0.0;
+    for k in 0..3 {
+        let (a, b) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
+        let len = (b - a).norm();
+        if len <= 0.0 {
+            continue;
+        }
+        let h = (b - a).perp(&(tri[k] - a)).abs() / len;
+        extra = extra.max(floor_n[k] * h / weight_n);
+    }
+    if extra.is_finite() && weight_n > 0.0 {
+        extra
+    } else {
+        0.0
+    }
+}
+
 /// The point of the horizontal triangle `tri` shrunk by `margin_m` (every edge moved
 /// inward by the margin) closest to `p`: `p` itself when it already has the margin, so
 /// the centre of mass moves no further than it must.

@@ -24,13 +24,13 @@
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::crawl::{FootstepPlanner, PlannedStep, support_point};
+use super::crawl::{FootstepPlanner, PlannedStep, force_floor_margin, support_point};
 use super::error::{PlanningError, Result, finite, finite_vec, in_range};
 use crate::estimation::{Classification, ExplorationFailure, FootholdEstimate, FrictionCone};
 use crate::wbc::model::STANDARD_GRAVITY;
 use crate::wbc::{
     ConeMode, Leg, RobotState, StanceContact, StanceForceSettings, StanceForceSolver,
-    StanceProblem, Tracking, WbcError,
+    StanceProblem, Tracking, WbcError, apex_offset,
 };
 
 /// Settings of the haptic plugin.
@@ -57,6 +57,12 @@ pub struct HapticPluginSettings {
     /// Every cone of the stance check is narrowed by this angle, rad: the forces keep
     /// this much room to the cones' boundaries. Default 0.03.
     pub friction_margin_rad: f64,
+    /// Every force of the stance check is kept this far inside its narrowed cone, N
+    /// ([`crate::wbc::StanceForceSettings::force_error_n`]): the controller's room for its
+    /// force tracking error, so that every stance the judge accepted stays feasible for
+    /// the controller. A foot of the stance must then carry at least
+    /// `force_error_n √(1 + mu²) / mu`. Default [`crate::wbc::DEFAULT_FORCE_ERROR_N`].
+    pub force_error_n: f64,
     /// Judge with the shrunk coefficients `tan(atan(mu) - delta)` (safe under each
     /// normal's error bound) rather than `mu` itself. Default true.
     pub use_shrunk_cone: bool,
@@ -71,6 +77,7 @@ impl Default for HapticPluginSettings {
             min_mu_confidence: 0.8,
             lateral_force_fraction: 0.1,
             friction_margin_rad: 0.03,
+            force_error_n: crate::wbc::DEFAULT_FORCE_ERROR_N,
             use_shrunk_cone: true,
         }
     }
@@ -118,6 +125,7 @@ impl HapticPluginSettings {
             1.5,
             "[0, 1.5]",
         )?;
+        in_range("force_error_n", self.force_error_n, 0.0, 1e4, "[0, 1e4] N")?;
         Ok(())
     }
 }
@@ -372,16 +380,32 @@ impl StanceCheck {
                 Some(p) => p,
                 None => {
                     let tri = [self.own.p_WF.xy(), ca.p_WF.xy(), cb.p_WF.xy()];
-                    let com_xy = match support_point(&tri, &self.centre_xy_W, self.com_margin_m) {
-                        Ok(p) => p,
-                        Err(PlanningError::SupportTooSmall { inradius_m, .. }) => {
-                            return Ok(Some(StanceVerdict::Thin {
-                                inradius_m,
-                                with: [la, lb],
-                            }));
-                        }
-                        Err(e) => return Err(e),
-                    };
+                    // The margin plus the room for each foot's force floor (the apex
+                    // offset of its narrowed cone), as the crawl places the centre of
+                    // mass; the margin alone where the triangle is too small for both.
+                    let st = solver.settings();
+                    let floor = [self.own, ca, cb].map(|c| {
+                        apex_offset(
+                            st.friction_model,
+                            c.cone.mu(),
+                            st.force_error_n,
+                            st.max_normal_force_n,
+                        )
+                    });
+                    let extra = force_floor_margin(&tri, floor, self.weight_N);
+                    let com_xy =
+                        match support_point(&tri, &self.centre_xy_W, self.com_margin_m + extra)
+                            .or_else(|_| support_point(&tri, &self.centre_xy_W, self.com_margin_m))
+                        {
+                            Ok(p) => p,
+                            Err(PlanningError::SupportTooSmall { inradius_m, .. }) => {
+                                return Ok(Some(StanceVerdict::Thin {
+                                    inradius_m,
+                                    with: [la, lb],
+                                }));
+                            }
+                            Err(e) => return Err(e),
+                        };
                     let p = Vector3::new(com_xy.x, com_xy.y, self.com_z_m);
                     self.p_WCom = Some(p);
                     p
@@ -506,6 +530,7 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
         settings.validate()?;
         let solver = StanceForceSolver::new(StanceForceSettings {
             cone_mode: ConeMode::Nominal,
+            force_error_n: settings.force_error_n,
             ..Default::default()
         })?;
         Ok(Self {

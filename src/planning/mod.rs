@@ -8,8 +8,8 @@ pub mod haptic;
 pub mod swing;
 
 pub use crawl::{
-    CRAWL_ORDER, CrawlPlanner, CrawlSettings, FootstepPlanner, PlannedStep, feet_centre, incentre,
-    support_point,
+    CRAWL_ORDER, CrawlPlanner, CrawlSettings, FootstepPlanner, PlannedStep, feet_centre,
+    force_floor_margin, incentre, support_point,
 };
 pub use error::PlanningError;
 pub use haptic::{

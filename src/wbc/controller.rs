@@ -45,7 +45,8 @@ pub struct ControllerSettings {
     /// The stance-force SOCP. Default [`StanceForceSettings::default`] with
     /// `friction_margin_rad` 0.03 (the haptic judge's margin, so that the forces keep room
     /// for tracking error: measured on the compact robot without it, the commanded force
-    /// used 0.90–0.94 of the true cone and the contact force 1.00).
+    /// used 0.90–0.94 of the true cone and the contact force 1.00), and `force_error_n`
+    /// [`super::DEFAULT_FORCE_ERROR_N`] (the same room, absolute, for lightly loaded feet).
     pub stance: StanceForceSettings,
 }
 
@@ -60,6 +61,7 @@ impl Default for ControllerSettings {
             max_swing_impedance_force_n: 30.0,
             stance: StanceForceSettings {
                 friction_margin_rad: 0.03,
+                force_error_n: super::DEFAULT_FORCE_ERROR_N,
                 ..StanceForceSettings::default()
             },
         }

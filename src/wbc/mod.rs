@@ -39,8 +39,8 @@ pub use model::{
 pub use observer::{LegForceObserver, ObserverSettings};
 pub use probe_cap::{ProbeCapProblem, ProbeCapSolver};
 pub use socp::{
-    ConeMode, ExternalForce, FrictionModel, SolverNumerics, StanceContact, StanceForceSettings,
-    StanceForceSolver, StanceForces, StanceProblem, Tracking,
+    ConeMode, DEFAULT_FORCE_ERROR_N, ExternalForce, FrictionModel, SolverNumerics, StanceContact,
+    StanceForceSettings, StanceForceSolver, StanceForces, StanceProblem, Tracking, apex_offset,
 };
 pub use state::RobotState;
 

@@ -68,7 +68,8 @@ use super::Leg;
 use super::csc::{CscLayout, Emitter};
 use super::error::{Result, WbcError, finite_all, in_range};
 use super::socp::{
-    ExternalForce, FrictionModel, StanceContact, StanceForceSettings, clarabel_solver, cone_terms,
+    ExternalForce, FrictionModel, StanceContact, StanceForceSettings, apex_offset, clarabel_solver,
+    cone_terms,
 };
 
 /// One probe-cap problem: the stance, the trunk's wrench, and the probing foot's slide.
@@ -150,6 +151,8 @@ struct Values {
     t1: [Vector3<f64>; 4],
     t2: [Vector3<f64>; 4],
     mu: [f64; 4],
+    /// Per foot: the apex offset of the force error's room, N ([`super::apex_offset`]).
+    apex: [f64; 4],
     r: [Vector3<f64>; 4],
     stance: [bool; 4],
     /// `[e; (p - c) × e]`, the wrench of the probe's reaction per newton of `s`.
@@ -166,6 +169,7 @@ impl Values {
             t1: [Vector3::x(); 4],
             t2: [Vector3::y(); 4],
             mu: [0.7; 4],
+            apex: [0.0; 4],
             r: [
                 Vector3::new(0.3, 0.2, -0.45),
                 Vector3::new(0.3, -0.2, -0.45),
@@ -278,6 +282,25 @@ fn fill_b(l: Layout, settings: &StanceForceSettings, v: &Values, b: &mut [f64]) 
     b[l.s_row0() + 1] = 0.0;
     for x in b.iter_mut().skip(l.face_row0()) {
         *x = 0.0;
+    }
+    // Each cone's apex moved along its normal by the force error's room
+    // ([`super::apex_offset`]): `mu (n·f - d) >= ||f_t||`, each pyramid face
+    // `k (n·f - d) >= ±t·f`.
+    for block in 0..l.blocks {
+        for i in 0..4 {
+            match settings.friction_model {
+                FrictionModel::Cone => {
+                    b[l.face_row0() + 12 * block + 3 * i] = -v.mu[i] * v.apex[i];
+                }
+                FrictionModel::InscribedPyramid => {
+                    let k = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2;
+                    let row = l.face_row0() + 16 * block + 4 * i;
+                    for x in &mut b[row..row + 4] {
+                        *x = -k * v.apex[i];
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -489,6 +512,7 @@ impl ProbeCapSolver {
             t1: [Vector3::x(); 4],
             t2: [Vector3::y(); 4],
             mu: [0.0; 4],
+            apex: [0.0; 4],
             r: [Vector3::zeros(); 4],
             stance: [false; 4],
             g: Vector6::zeros(),
@@ -517,6 +541,12 @@ impl ProbeCapSolver {
                 v.t1[i] = t1;
                 v.t2[i] = t2;
                 v.mu[i] = mu;
+                v.apex[i] = apex_offset(
+                    self.settings.friction_model,
+                    mu,
+                    self.settings.force_error_n,
+                    self.settings.max_normal_force_n,
+                );
                 v.r[i] = c.p_WF - problem.p_WCom;
                 v.stance[i] = true;
             }
@@ -568,20 +598,20 @@ impl ProbeCapSolver {
         let (viol_t, f_t_p) = match self.settings.friction_model {
             FrictionModel::Cone => {
                 let f_t = f_t_W.norm();
-                let f_t_max = v.mu[i] * f_n_p;
+                let f_t_max = v.mu[i] * (f_n_p - v.apex[i]).max(0.0);
                 let f_t_p = if f_t > f_t_max && f_t > 0.0 {
                     f_t_W * (f_t_max / f_t)
                 } else {
                     f_t_W
                 };
-                (f_t - v.mu[i] * f_n, f_t_p)
+                (f_t - v.mu[i] * (f_n - v.apex[i]), f_t_p)
             }
             FrictionModel::InscribedPyramid => {
                 let k = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2;
                 let (a1, a2) = (v.t1[i].dot(f), v.t2[i].dot(f));
-                let lim = k * f_n_p;
+                let lim = k * (f_n_p - v.apex[i]).max(0.0);
                 (
-                    a1.abs().max(a2.abs()) - k * f_n,
+                    a1.abs().max(a2.abs()) - k * (f_n - v.apex[i]),
                     v.t1[i] * a1.clamp(-lim, lim) + v.t2[i] * a2.clamp(-lim, lim),
                 )
             }

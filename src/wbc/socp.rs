@@ -172,6 +172,56 @@ pub struct StanceForceSettings {
     /// ([`crate::planning::HapticPluginSettings::friction_margin_rad`]), so that every
     /// stance the judge accepted stays feasible for the controller. In `[0, 0.5]`.
     pub friction_margin_rad: f64,
+    /// The largest error between the commanded and the produced contact force of a stance
+    /// foot, N: every force is kept this far inside its (narrowed) cone, so that any force
+    /// within this distance of the command is inside the cone too. Unlike
+    /// `friction_margin_rad`, which leaves room proportional to the force, this room is
+    /// absolute: it is what keeps a lightly loaded foot from slipping. For a cone of
+    /// half-angle `α = atan(mu)` the set of such forces is the cone with its apex moved
+    /// along the normal by `force_error_n / sin α` ([`apex_offset`]); that is also the
+    /// smallest normal force the foot can carry. In [`Tracking::LeastSquares`] the apex
+    /// is at most the foot's share of the wrench without cones (`n·f0`, the unconstrained
+    /// optimum), so that a lightly loaded foot gets the room its share allows and no
+    /// normal force the wrench does not ask for; [`Tracking::Exact`] (the haptic judge,
+    /// the probe cap) keeps the full room, so the stances it accepts have it. Default 0 here;
+    /// [`super::ControllerSettings::default`] and the haptic judge use
+    /// [`DEFAULT_FORCE_ERROR_N`]. In `[0, 1e4]` N.
+    pub force_error_n: f64,
+}
+
+/// The tracking error between the commanded and the produced contact force of a stance
+/// foot that the controller's and the haptic judge's cones leave room for by default, N.
+///
+/// Measured in the simulator (`rapier`, 1 kHz): over 1.5 m wedge walks (seed 0) of the
+/// crate's robot (343 N) and of the compact one (135 N), the tangential part of the
+/// produced minus the commanded force of every stance foot that did not slip, among
+/// the feet commanded below 20 N (the ones the error can push out of their cones). Its
+/// 99th percentile was 0.85–1.0 N and its 99.9th 1.3–1.7 N for both robots, with the
+/// default sensor noise and with none (the error comes from the robot's own dynamics,
+/// swing legs and trunk accelerations, not from the noise; with noise ×3 the crate's
+/// robot gave 1.6 N and 2.7 N). 1.5 N covers the 99.9th percentile at the default noise.
+/// Without the room, the compact robot's stance feet carrying 2–9 N slipped 1–11 mm.
+pub const DEFAULT_FORCE_ERROR_N: f64 = 1.5;
+
+/// The shift of a cone's apex along its normal that keeps every force of the shifted
+/// cone `force_error_n` inside the original one, N: `e √(1 + k²) / k` for the slope `k`
+/// of the constraint's faces (`mu` for the round cone, `mu / √2` for the inscribed
+/// pyramid's), the distance from a point on the axis to a face being `k f_n / √(1 + k²)`.
+/// Capped at `max_n / 2` so that the normal-force bounds keep room (a nearly frictionless
+/// cone cannot be made safe against a tangential error at any normal force); zero for
+/// `force_error_n = 0`.
+pub fn apex_offset(model: FrictionModel, mu: f64, force_error_n: f64, max_n: f64) -> f64 {
+    if force_error_n <= 0.0 {
+        return 0.0;
+    }
+    let k = match model {
+        FrictionModel::Cone => mu,
+        FrictionModel::InscribedPyramid => mu * std::f64::consts::FRAC_1_SQRT_2,
+    };
+    if k <= 0.0 {
+        return 0.5 * max_n;
+    }
+    (force_error_n * (1.0 + k * k).sqrt() / k).min(0.5 * max_n)
 }
 
 /// clarabel's numerical safeguards for the controller's SOCPs.
@@ -277,6 +327,7 @@ impl Default for StanceForceSettings {
             numerics: SolverNumerics::default(),
             exact_numerics: SolverNumerics::exact_tracking(),
             friction_margin_rad: 0.0,
+            force_error_n: 0.0,
         }
     }
 }
@@ -341,6 +392,7 @@ impl StanceForceSettings {
             0.5,
             "[0, 0.5] rad",
         )?;
+        in_range("force_error_n", self.force_error_n, 0.0, 1e4, "[0, 1e4] N")?;
         Ok(())
     }
 }
@@ -473,6 +525,9 @@ struct TickValues {
     t1: [Vector3<f64>; 4],
     t2: [Vector3<f64>; 4],
     mu: [f64; 4],
+    /// Per foot: the apex offset along the normal that keeps the force error's room, N
+    /// ([`apex_offset`]; zero for a swing foot).
+    apex: [f64; 4],
     r: [Vector3<f64>; 4],
     stance: [bool; 4],
     /// The wrench the ground forces must produce, `w_des - w_ext`.
@@ -499,6 +554,7 @@ impl TickValues {
             t1: [Vector3::x(); 4],
             t2: [Vector3::y(); 4],
             mu: [0.7; 4],
+            apex: [0.0; 4],
             r,
             stance: [true; 4],
             w: Vector6::new(0.0, 0.0, 350.0, 0.0, 0.0, 0.0),
@@ -607,10 +663,11 @@ impl TickValues {
             }
             let f_n = self.n[i].dot(&f);
             let bounds = f_n >= settings.min_normal_force_n && f_n <= settings.max_normal_force_n;
+            let f_a = f_n - self.apex[i];
             let friction = match settings.friction_model {
-                FrictionModel::Cone => (f - self.n[i] * f_n).norm() <= self.mu[i] * f_n,
+                FrictionModel::Cone => (f - self.n[i] * f_n).norm() <= self.mu[i] * f_a,
                 FrictionModel::InscribedPyramid => {
-                    let k = self.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * f_n;
+                    let k = self.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * f_a;
                     self.t1[i].dot(&f).abs() <= k && self.t2[i].dot(&f).abs() <= k
                 }
             };
@@ -1012,16 +1069,18 @@ fn fill_b(
         let nf0 = n.dot(&f0);
         b[bound0 + 2 * k] = hi - nf0;
         b[bound0 + 2 * k + 1] = -lo + nf0;
+        // The cone's apex moved along the normal by the force error's room.
+        let nfa = nf0 - v.apex[i];
         match settings.friction_model {
             FrictionModel::Cone => {
                 let row = face0 + 3 * k;
-                b[row] = v.mu[i] * nf0;
+                b[row] = v.mu[i] * nfa;
                 b[row + 1] = v.t1[i].dot(&f0);
                 b[row + 2] = v.t2[i].dot(&f0);
             }
             FrictionModel::InscribedPyramid => {
                 let row = face0 + 4 * k;
-                let kn = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * nf0;
+                let kn = v.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * nfa;
                 let (a1, a2) = (v.t1[i].dot(&f0), v.t2[i].dot(&f0));
                 b[row] = -(a1 - kn);
                 b[row + 1] = -(-a1 - kn);
@@ -1171,6 +1230,7 @@ impl StanceForceSolver {
             t1: [Vector3::x(); 4],
             t2: [Vector3::y(); 4],
             mu: [0.0; 4],
+            apex: [0.0; 4],
             r: [Vector3::zeros(); 4],
             stance: [false; 4],
             w: problem.wrench_des,
@@ -1197,6 +1257,12 @@ impl StanceForceSolver {
                 v.t2[i] = t2;
                 v.n[i] = n;
                 v.mu[i] = mu;
+                v.apex[i] = apex_offset(
+                    self.settings.friction_model,
+                    mu,
+                    self.settings.force_error_n,
+                    self.settings.max_normal_force_n,
+                );
                 v.r[i] = c.p_WF - problem.p_WCom;
                 v.stance[i] = true;
             }
@@ -1209,6 +1275,16 @@ impl StanceForceSolver {
                 &self.settings.wrench_weights,
                 self.settings.regularization,
             )?;
+            // The room is never bought with more normal force than the wrench asks of a
+            // foot: an apex above the foot's unconstrained normal force `n·f0` would be a
+            // floor the wrench cannot balance, and standing on three feet the surplus
+            // tips the trunk away from that foot (measured on the compact robot: a foot
+            // held at 6 N against a 2 N share rolled the trunk over in 0.9 s).
+            for i in 0..4 {
+                if v.stance[i] {
+                    v.apex[i] = v.apex[i].min(v.n[i].dot(&v.f0[i]).max(0.0));
+                }
+            }
         }
         let swing = match v.stance.iter().filter(|&&s| s).count() {
             3 => v.stance.iter().position(|&s| !s),
@@ -1270,14 +1346,17 @@ impl StanceForceSolver {
             let f_t_W = f - v.n[i] * f_n;
             let f_t = f_t_W.norm();
             let scale = f.norm().max(1.0);
-            let viol = (f_t - v.mu[i] * f_n).max(lo - f_n).max(f_n - hi).max(0.0) / scale;
+            // With the apex moved by the force error's room (the inscribed pyramid's
+            // moved set lies inside the round cone with the same apex).
+            let f_a = f_n - v.apex[i];
+            let viol = (f_t - v.mu[i] * f_a).max(lo - f_n).max(f_n - hi).max(0.0) / scale;
             violation = violation.max(viol);
             // Polish: the interior-point solution may sit outside its cone or bounds by
             // the solver's feasibility tolerance (~1e-7 relative). Project it back, so
             // that every returned force is inside its cone; a larger violation is
             // rejected below.
             let f_n_p = f_n.clamp(lo, hi);
-            let f_t_max = v.mu[i] * f_n_p;
+            let f_t_max = v.mu[i] * (f_n_p - v.apex[i]).max(0.0);
             let f = if f_t > f_t_max && f_t > 0.0 {
                 v.n[i] * f_n_p + f_t_W * (f_t_max / f_t)
             } else {

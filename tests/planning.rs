@@ -205,6 +205,22 @@ fn plugin_accepts_a_good_foothold_and_reuses_it() {
     far.foothold_W.x += 0.10;
     assert_eq!(p.recall(&far, &stance(0.7)).unwrap(), None);
     assert_eq!(p.records().len(), 2);
+    // A foot that slid off it under the landing press overrules it: it is recalled as
+    // rejected from then on, and one 10 cm away is untouched.
+    let reason = RejectReason::SlidUnderLoad {
+        displacement_m: 0.004,
+        force_n: 60.0,
+    };
+    let centre = p.known()[0].centre_W;
+    assert_eq!(
+        p.overrule(&(centre + Vector3::new(0.10, 0.0, 0.0)), reason),
+        0
+    );
+    assert_eq!(p.overrule(&centre, reason), 1);
+    assert_eq!(
+        p.recall(&near, &stance(0.7)).unwrap(),
+        Some(Decision::Rejected(reason))
+    );
 }
 
 #[test]

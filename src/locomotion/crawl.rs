@@ -24,15 +24,15 @@
 //! over ticks (`judge_solves_per_tick`) and the slide cap's over the settling ticks.
 
 use arrayvec::ArrayVec;
-use nalgebra::{UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Unit, UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::error::{LocomotionError, Result};
 use super::geometry::stance_size;
-use super::probe::{ProbeDriver, foot_motion, stance_contacts, swing_foot_force};
-use super::settings::ResolvedSettings;
+use super::probe::{PressRequest, ProbeDriver, foot_motion, stance_contacts, swing_foot_force};
+use super::settings::{LandingPress, ResolvedSettings};
 use crate::estimation::{
-    ContactDetector, ExplorerPhase, FootholdEstimate, FrictionCone, SlideOutcome,
+    ContactDetector, ExplorerPhase, FootholdEstimate, FrictionCone, SlideOutcome, surface_frame,
 };
 use crate::planning::{
     CrawlPlanner, Decision, HapticPlugin, NextStance, PlannedStep, RejectReason, SwingTrajectory,
@@ -228,6 +228,18 @@ pub enum Event {
         /// The outcome.
         outcome: SlideOutcome,
     },
+    /// A landed foot's press test ended (before it stands, or before its foothold is
+    /// rejected as [`RejectReason::SlidUnderLoad`]).
+    Pressed {
+        /// The leg.
+        leg: Leg,
+        /// The normal force of the press, N.
+        force_n: f64,
+        /// The foot's displacement along the surface under the press, m.
+        displacement_m: f64,
+        /// The slip threshold it was held to, m.
+        threshold_m: f64,
+    },
     /// The walk stopped; the layer holds its command from now on.
     Stopped(StopReason),
     /// A fault.
@@ -359,8 +371,45 @@ enum Phase {
         purpose: Landing,
         expected: Option<Vector3<f64>>,
     },
+    /// The landed foot presses along its foothold's normal before it stands: a foot
+    /// that moves along the surface under the load is not on the explored patch.
+    Press(Press),
     Stopped,
 }
+
+/// The press test of a landed foot on an explored foothold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Press {
+    t0: f64,
+    purpose: Landing,
+    /// The foothold's outward normal, world.
+    normal: Vector3<f64>,
+    /// The force the foot applies to the ground at the end of the ramp, world, N.
+    force_W: Vector3<f64>,
+    /// Its part along the normal, N.
+    force_n: f64,
+    /// The foot body's orientation (the knee joint's frame) at the press's first sample.
+    r_ref: Option<UnitQuaternion<f64>>,
+    /// Sums and counts over the start and end windows of the position (world, m) of the
+    /// foot's material point at the contact: the centre minus the rolling `r θ × n`, `θ`
+    /// the foot body's rotation since `r_ref` (a sphere foot that rolls under the load has
+    /// not slipped; measured before this: a flat foothold's foot centre moved 0.85 mm
+    /// under a 69 N press).
+    start_sum: Vector3<f64>,
+    start_n: u32,
+    end_sum: Vector3<f64>,
+    end_n: u32,
+}
+
+/// The press test's timing, s: the force ramps from a tenth to its full value over
+/// `PRESS_RAMP_S`, then holds for `PRESS_HOLD_S`; the start window is the first
+/// `PRESS_WINDOW_S` (the foot nearly unloaded), the end window the hold's second half.
+/// About a third of a second per explored landing: the ramp is slow against the leg's
+/// dynamics (the landing's own transient has passed in the start window's 50 ms at the
+/// swing's 1500 N/m on a ~1 kg leg, time constant ~25 ms).
+const PRESS_RAMP_S: f64 = 0.15;
+const PRESS_HOLD_S: f64 = 0.15;
+const PRESS_WINDOW_S: f64 = 0.05;
 
 /// The step in progress.
 #[derive(Debug, Clone)]
@@ -585,7 +634,7 @@ impl HapticCrawl {
                 _ => PhaseKind::Touching,
             },
             Phase::Judge { .. } => PhaseKind::Judging,
-            Phase::Land { .. } => PhaseKind::Landing,
+            Phase::Land { .. } | Phase::Press(_) => PhaseKind::Landing,
             Phase::Stopped => PhaseKind::Stopped,
         }
     }
@@ -1015,6 +1064,56 @@ impl HapticCrawl {
                 }
                 Ok(true)
             }
+            Phase::Press(mut press) => {
+                let leg = self.current_step()?.leg;
+                let (centre, _) = foot_motion(&self.data, leg, state);
+                let rot = self.data.joint_pose(leg, 2).map(|x| x.rotation);
+                if press.r_ref.is_none() {
+                    press.r_ref = rot;
+                }
+                let rolled = match (rot, press.r_ref) {
+                    (Some(r), Some(r0)) => (r * r0.inverse()).scaled_axis(),
+                    _ => Vector3::zeros(),
+                };
+                let radius = self.model.leg(leg).foot_radius.unwrap_or(0.0);
+                let p = centre - rolled.cross(&press.normal) * radius;
+                let el = t - press.t0;
+                if el < PRESS_WINDOW_S {
+                    press.start_sum += p;
+                    press.start_n += 1;
+                }
+                if el >= PRESS_RAMP_S + 0.5 * PRESS_HOLD_S {
+                    press.end_sum += p;
+                    press.end_n += 1;
+                }
+                if el >= PRESS_RAMP_S + PRESS_HOLD_S && press.start_n > 0 && press.end_n > 0 {
+                    return self.end_press(leg, &press, t);
+                }
+                // A foot already sliding away ends the press at once: one sample beyond
+                // twice the slip displacement and 6 σ of one sample from the start
+                // window's mean (a still foot crosses 6 σ in ~1e-9 of its samples).
+                if el >= PRESS_WINDOW_S && press.start_n > 0 {
+                    let a = press.start_sum / f64::from(press.start_n);
+                    let d = p - a;
+                    let n = press.normal;
+                    let moved = (d - n * n.dot(&d)).norm();
+                    let explorer = self.probe.explorer();
+                    let s = &explorer.settings().slide;
+                    let sigma =
+                        explorer.position_noise_m() * (1.0 + 1.0 / f64::from(press.start_n)).sqrt();
+                    if moved > (2.0 * s.slip_displacement_m).max(6.0 * sigma) {
+                        press.end_sum = p;
+                        press.end_n = 1;
+                        return self.end_press(leg, &press, t);
+                    }
+                }
+                let frac = (0.1 + 0.9 * el / PRESS_RAMP_S).min(1.0);
+                self.legs[leg.index()] = LegCommand::Swing(
+                    SwingCommand::force_only(press.force_W * frac, true).touching(press.normal),
+                );
+                self.phase = Phase::Press(press);
+                Ok(false)
+            }
             Phase::Land {
                 t0,
                 start,
@@ -1069,7 +1168,18 @@ impl HapticCrawl {
                             return Ok(true);
                         }
                         _ => {
-                            self.stand_on(leg, purpose, t);
+                            let press = match self.settings.gait.landing_press {
+                                LandingPress::Off => false,
+                                LandingPress::Explored => {
+                                    matches!(purpose, Landing::Accepted(..) | Landing::Reused(_))
+                                }
+                                LandingPress::All => true,
+                            };
+                            if press {
+                                self.begin_press(leg, purpose, t, &p);
+                            } else {
+                                self.stand_on(leg, purpose, t);
+                            }
                             return Ok(true);
                         }
                     }
@@ -1379,6 +1489,115 @@ impl HapticCrawl {
             shift: attempt,
             ..*step
         })
+    }
+
+    /// Starts the press test of `leg`'s foot landed at `p` (centre, world, m) on an
+    /// explored foothold. The foot pushes the way the stance will load it, down, tilted
+    /// toward the foothold's normal as far as needed to stay inside 0.8 of its shrunk cone
+    /// (a force the stance controller may command there): a foot on an edge whose touches
+    /// fit a tilted plane slides off under it. The normal part is what the stance can take
+    /// without the foot (the probe's cap with that tangential part) up to a third of the
+    /// weight, the share a foot takes at most in the four-foot stance the landing begins.
+    /// A stance that leaves the press less than the touch threshold's force stands the
+    /// foot without the test.
+    fn begin_press(&mut self, leg: Leg, purpose: Landing, t: f64, p: &Vector3<f64>) {
+        let cone = *purpose.cone();
+        let normal = cone.normal();
+        let n = normal.into_inner();
+        let weight = self.controller.model().total_mass() * crate::wbc::model::STANDARD_GRAVITY;
+        // The ground's reaction on the foot: up, `s (n - ratio t)` with `t` the downhill
+        // tangent (the tangential part of -z) and `ratio = tan` of the normal's tilt,
+        // capped inside the cone.
+        let down_t = -Vector3::z() + n * n.z;
+        let tilt_tan = down_t.norm() / n.z.max(1e-9);
+        let dir = Unit::try_new(down_t, 1e-9).unwrap_or_else(|| {
+            Unit::new_normalize(surface_frame(normal).matrix().column(0).into_owned())
+        });
+        let ratio = tilt_tan.min(0.8 * cone.shrunk_mu().unwrap_or(0.0)).max(0.0);
+        let request = PressRequest {
+            p_W: *p,
+            normal_W: *normal,
+            dir_W: dir,
+            ratio,
+            max_normal_force_n: weight / 3.0,
+        };
+        let cap = self
+            .probe
+            .press_cap(&self.model, &self.data, &self.legs, leg, &request);
+        self.output.extra_solves += 2;
+        let min = self.probe.explorer().settings().detector.force_threshold_n;
+        if cap.is_nan() || cap < min {
+            self.stand_on(leg, purpose, t);
+            return;
+        }
+        self.phase = Phase::Press(Press {
+            t0: t,
+            purpose,
+            normal: n,
+            force_W: -(n - dir.into_inner() * ratio) * cap,
+            force_n: cap,
+            r_ref: None,
+            start_sum: Vector3::zeros(),
+            start_n: 0,
+            end_sum: Vector3::zeros(),
+            end_n: 0,
+        });
+    }
+
+    /// Ends the press test: the foot stands when its contact point's mean position moved
+    /// along the surface by at most `max(2 slip_displacement_m, (slip_noise_z + 1) σ)`
+    /// (the explorer's slide settings, σ the measured position noise of the two windows'
+    /// means),
+    /// else the foothold is rejected ([`RejectReason::SlidUnderLoad`]), the plugin
+    /// remembers it so, and the step's next alternative is tried.
+    fn end_press(&mut self, leg: Leg, press: &Press, t: f64) -> Result<bool> {
+        let a = press.start_sum / f64::from(press.start_n);
+        let b = press.end_sum / f64::from(press.end_n);
+        let n = press.normal;
+        let d = b - a;
+        let displacement_m = (d - n * n.dot(&d)).norm();
+        let explorer = self.probe.explorer();
+        let s = &explorer.settings().slide;
+        let sigma = explorer.position_noise_m()
+            * (1.0 / f64::from(press.start_n) + 1.0 / f64::from(press.end_n)).sqrt();
+        // One standard deviation and twice the slip displacement more than a slide's
+        // threshold: the displacements of still feet under the press have a heavier tail
+        // than the noise alone (measured over 104 presses on flat footholds of two 1.5 m
+        // walks, both robots: 7 beyond 0.7 of the slide's 3 σ threshold, where the noise
+        // gives 3.7, and one beyond it), while a foot off an edge moves millimetres.
+        let threshold = (2.0 * s.slip_displacement_m).max((s.slip_noise_z + 1.0) * sigma);
+        self.push(Event::Pressed {
+            leg,
+            force_n: press.force_n,
+            displacement_m,
+            threshold_m: threshold,
+        });
+        if displacement_m <= threshold {
+            self.stand_on(leg, press.purpose, t);
+            return Ok(true);
+        }
+        let reason = RejectReason::SlidUnderLoad {
+            displacement_m,
+            force_n: press.force_n,
+        };
+        let position_W = *self.data.foot_position(leg);
+        self.record(FootholdRecord {
+            leg,
+            decision: FootholdDecision::Rejected,
+            reason: Some(reason),
+            position_W,
+            cone: Some(*press.purpose.cone()),
+            estimate: press.purpose.estimate(),
+            time_s: t,
+        });
+        let centre = press
+            .purpose
+            .estimate()
+            .and_then(|e| e.contact_centre())
+            .unwrap_or(a);
+        self.plugin.overrule(&centre, reason);
+        self.next_alternative(reason, t)?;
+        Ok(true)
     }
 
     fn stand_on(&mut self, leg: Leg, purpose: Landing, t: f64) {

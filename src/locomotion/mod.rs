@@ -30,8 +30,10 @@ pub use crawl::{
 pub use error::LocomotionError;
 pub use geometry::{RobotFacts, stance_size};
 pub use probe::{
-    ForceEstimate, JOINT_LIMIT_MARGIN_RAD, ProbeDriver, ProbeSettings, ProbeTick, foot_motion,
-    leg_at_joint_limit, slide_effective_mass, static_foot_force, swing_foot_force,
+    ForceEstimate, JOINT_LIMIT_MARGIN_RAD, PressRequest, ProbeDriver, ProbeSettings, ProbeTick,
+    foot_motion, leg_at_joint_limit, slide_effective_mass, static_foot_force, swing_foot_force,
 };
 pub use robot_file::{GaitOverrides, RobotFile, RobotFileError};
-pub use settings::{GaitSettings, LocomotionSettings, ResolvedGait, ResolvedSettings, RobotScale};
+pub use settings::{
+    GaitSettings, LandingPress, LocomotionSettings, ResolvedGait, ResolvedSettings, RobotScale,
+};

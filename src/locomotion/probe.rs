@@ -262,6 +262,51 @@ impl ProbeDriver {
         &self.explorer
     }
 
+    /// The largest normal force `s`, N, with which `leg`'s foot may press on the ground
+    /// as `press` describes while the stance feet of `legs` (all but `leg`) hold the
+    /// weight: the slide cap's SOCP ([`ProbeCapSolver::max_normal_force`]), at most
+    /// [`PressRequest::max_normal_force_n`], times [`ProbeSettings::normal_force_safety`].
+    /// Zero when the stance does not hold the robot even without the press, or the solve
+    /// fails. Two SOCPs.
+    pub fn press_cap(
+        &mut self,
+        model: &RobotModel,
+        data: &RobotData,
+        legs: &[LegCommand; 4],
+        leg: Leg,
+        press: &PressRequest,
+    ) -> f64 {
+        let contacts = stance_contacts(model, data, legs, Some(leg));
+        let weight = Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0);
+        let holds = self
+            .stance_solver
+            .solve(&StanceProblem {
+                contacts,
+                p_WCom: *data.com(),
+                wrench_des: weight,
+                external: &[],
+                tracking: crate::wbc::Tracking::Exact,
+            })
+            .is_ok();
+        if !holds {
+            return 0.0;
+        }
+        let r = model.leg(leg).foot_radius.unwrap_or(0.0);
+        let problem = ProbeCapProblem {
+            contacts,
+            p_WCom: *data.com(),
+            wrench_des: weight,
+            p_W: press.p_W - press.normal_W.into_inner() * r,
+            normal_W: press.normal_W,
+            slide_dir_W: press.dir_W,
+            ratio: press.ratio,
+            max_normal_force_n: press.max_normal_force_n,
+            other_external: &[],
+        };
+        let s = self.cap_solver.max_normal_force(&problem).unwrap_or(0.0);
+        s * self.settings.normal_force_safety
+    }
+
     /// The smallest normal-force cap set so far in this exploration, N (infinite before
     /// the first slide).
     pub fn min_normal_force_cap(&self) -> f64 {
@@ -485,6 +530,22 @@ pub fn stance_contacts(
         }
     }
     contacts
+}
+
+/// A press of a foot on the ground ([`ProbeDriver::press_cap`]): the ground's reaction on
+/// the foot is `s (n - ratio t)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PressRequest {
+    /// The foot's centre, world, m.
+    pub p_W: Vector3<f64>,
+    /// `n`: the outward normal of the ground, world.
+    pub normal_W: Unit<Vector3<f64>>,
+    /// `t`: a unit direction along the ground, world.
+    pub dir_W: Unit<Vector3<f64>>,
+    /// The tangential part per newton of normal force, `>= 0`.
+    pub ratio: f64,
+    /// Largest normal force asked for, N.
+    pub max_normal_force_n: f64,
 }
 
 /// A foot's position (m) and velocity (m/s), world frame, from what a robot without foot

@@ -103,6 +103,25 @@ pub struct GaitSettings {
     /// met the same tile again and stance feet slid 25–27 mm while the robot turned on
     /// steep, slippery tiles.
     pub max_detours: u32,
+    /// Which landings are pressed before the foot stands: the landed foot pushes down
+    /// (tilted into its cone) with up to a fifth of the weight while the other three
+    /// feet stand, and a foot that moves along the surface under it is rejected
+    /// ([`crate::planning::RejectReason::SlidUnderLoad`]). Default
+    /// [`LandingPress::Explored`].
+    pub landing_press: LandingPress,
+}
+
+/// Which landings the crawl presses before the foot stands ([`GaitSettings::landing_press`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum LandingPress {
+    /// None.
+    Off,
+    /// Landings on explored footholds (accepted or reused): about 0.3 s each. A foot
+    /// whose touches fit a plane across an edge slides off it under the press.
+    #[default]
+    Explored,
+    /// Every landing, fixed and fallback cones and returns included.
+    All,
 }
 
 impl Default for GaitSettings {
@@ -126,6 +145,7 @@ impl Default for GaitSettings {
             settle_s: 0.3,
             max_steps_without_progress: 12,
             max_detours: 0,
+            landing_press: LandingPress::Explored,
         }
     }
 }
@@ -217,6 +237,8 @@ pub struct ResolvedGait {
     pub max_steps_without_progress: u32,
     /// Detours in a row before the walk stops.
     pub max_detours: u32,
+    /// Which landings are pressed before the foot stands.
+    pub landing_press: LandingPress,
     /// Largest landing offset from the foothold's plane, m.
     pub max_landing_offset_m: f64,
     /// Base origin above the mean ground under the feet when standing, m.
@@ -492,6 +514,7 @@ impl LocomotionSettings {
             settle_s: g.settle_s,
             max_steps_without_progress: g.max_steps_without_progress,
             max_detours: g.max_detours,
+            landing_press: g.landing_press,
             max_landing_offset_m: g
                 .max_landing_offset_m
                 .unwrap_or(if facts.foot_radius_m > 0.0 {

@@ -160,6 +160,17 @@ pub enum RejectReason {
         /// foothold's normal, m.
         offset_m: f64,
     },
+    /// The landed foot, pressed onto the foothold along its normal before it takes its
+    /// share of the weight, moved along the surface by more than the slip threshold: it
+    /// stands on something else than the explored patch (an edge whose touches fit the
+    /// patch's plane, say).
+    SlidUnderLoad {
+        /// The foot's displacement along the surface between the press's start and end
+        /// windows, m.
+        displacement_m: f64,
+        /// The normal force of the press, N.
+        force_n: f64,
+    },
     /// The slope is too steep for the friction under the forces the next stances need:
     /// with the centre of mass over a support triangle this foothold makes with two of
     /// the other feet, no stance forces inside the (narrowed) cones hold the weight plus
@@ -555,6 +566,24 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
                 let db = (b.centre_W.xy() - foothold_W.xy()).norm_squared();
                 da.total_cmp(&db)
             })
+    }
+
+    /// Overrules what is known of the footholds explored within the reuse radius of
+    /// `centre_W` (horizontally): each is remembered as rejected for `reason`, so that no
+    /// foot lands there on its estimate again (a foothold the landed foot slid off under
+    /// load, say). Returns how many were overruled.
+    pub fn overrule(&mut self, centre_W: &Vector3<f64>, reason: RejectReason) -> usize {
+        let r2 = self.settings.reuse_radius_m * self.settings.reuse_radius_m;
+        let mut n = 0;
+        for k in self
+            .known
+            .iter_mut()
+            .filter(|k| (k.centre_W.xy() - centre_W.xy()).norm_squared() <= r2)
+        {
+            k.decision = Decision::Rejected(reason);
+            n += 1;
+        }
+        n
     }
 
     /// The wrapped planner, to change its state (a held heading, say) between steps.

@@ -1,0 +1,168 @@
+//! The landing press: a landed foot pushes down before it stands, and a foothold it slides
+//! on under that push is rejected. In the simulator, with the crate's robot and a fixed
+//! cone that promises more grip than a sloped patch has.
+#![cfg(feature = "sim")]
+
+use haptic_foothold::FrictionCone;
+use haptic_foothold::locomotion::{
+    Event, GaitSettings, HapticCrawl, LandingPress, LocomotionSettings, RobotFile,
+};
+use haptic_foothold::planning::RejectReason;
+use haptic_foothold::sim::{SimSettings, SimWorld, StandingSettings, TerrainSettings, TileSpec};
+use haptic_foothold::wbc::Leg;
+use nalgebra::Vector3;
+
+/// What became of the first step, with the press set to `press`: the crate's robot in
+/// fixed-cone mode (mu 0.9, flat normal) whose first foot (LH) lands on a patch sloped
+/// 0.3 rad with mu 0.15 (a raised block 5 cm high at its centre), in flat ground of mu
+/// 0.8. Returns the events up to the first
+/// step done or the first rejection, and the largest slip of LH in stance after it.
+fn first_step(press: LandingPress) -> (Vec<Event>, f64) {
+    let file = RobotFile::load(RobotFile::quadruped_default_path()).unwrap();
+    let model = file.model().unwrap();
+    let settings = LocomotionSettings {
+        fixed_cone_mu: Some(0.9),
+        gait: GaitSettings {
+            landing_press: press,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let resolved = settings.resolve(&model, &file.gait).unwrap();
+    let slope = TileSpec {
+        center_xy_m: [-0.22, 0.22],
+        size_xy_m: [0.22, 0.3],
+        // Raised above the flat tile everywhere on it (the flat tile's collider lies under
+        // it), by 5 mm at its lowest edge.
+        center_height_m: 0.05,
+        inclination_rad: 0.3,
+        direction_rad: std::f64::consts::FRAC_PI_2,
+        mu: 0.15,
+    };
+    let flat = TileSpec::flat([0.0, 0.0], [20.0, 20.0], 0.8);
+    let mut world = SimWorld::new(
+        &model,
+        SimSettings {
+            terrain: TerrainSettings::FixedTiles(vec![slope, flat]),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    world
+        .stand(&StandingSettings {
+            base_xy_m: [0.0, 0.0],
+            base_height_m: resolved.gait.standing_base_height_m,
+            q_nominal: resolved.gait.standing_q,
+            ..Default::default()
+        })
+        .unwrap();
+    let cone = FrictionCone::new(Vector3::z(), 0.8, 0.0).unwrap();
+    let mut crawl = HapticCrawl::new(&model, resolved, cone, Vector3::new(3.0, 0.0, 0.0)).unwrap();
+    let mut events = Vec::new();
+    let mut done_at = None;
+    let mut slip: f64 = 0.0;
+    for tick in 0..20_000 {
+        let state = world.sense();
+        let out = crawl.step(&state).unwrap();
+        world.apply(&out.tau).unwrap();
+        for e in &out.events {
+            if done_at.is_some() {
+                break;
+            }
+            events.push(e.clone());
+            if matches!(
+                e,
+                Event::StepDone {
+                    leg: Leg::LeftHind,
+                    ..
+                }
+            ) {
+                world.restart_contact_episode(Leg::LeftHind);
+                done_at = Some(tick);
+            }
+        }
+        let rejected = events.iter().any(|e| {
+            matches!(e, Event::FootholdDecided(r) if matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))
+        });
+        world.step_control_period().unwrap();
+        if let Some(k) = done_at {
+            slip = slip.max(world.record().slip_m[Leg::LeftHind.index()]);
+            // A second in stance shows whether the foot holds.
+            if tick > k + 400 {
+                break;
+            }
+        }
+        if rejected {
+            break;
+        }
+    }
+    (events, slip)
+}
+
+#[test]
+fn a_foot_that_slides_under_the_press_is_not_stood_on() {
+    let (events, _) = first_step(LandingPress::All);
+    let pressed: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Pressed {
+                leg: Leg::LeftHind,
+                displacement_m,
+                threshold_m,
+                force_n,
+            } => Some((*displacement_m, *threshold_m, *force_n)),
+            _ => None,
+        })
+        .collect();
+    println!("presses of LH: {pressed:?}");
+    for e in &events {
+        if let Event::FootholdDecided(r) = e {
+            println!(
+                "{:?} {:?} at {:?} {:?}",
+                r.leg, r.decision, r.position_W, r.reason
+            );
+        }
+    }
+    let &(d, thr, f) = pressed.first().expect("the landing was not pressed");
+    assert!(d > thr, "displacement {d} m within the threshold {thr} m");
+    assert!(f > 10.0, "press force {f} N");
+    assert!(
+        events.iter().any(|e| matches!(e,
+            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
+                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { displacement_m, .. }) if displacement_m == d))),
+        "no SlidUnderLoad rejection: {events:?}"
+    );
+    assert!(
+        !events.iter().any(|e| matches!(
+            e,
+            Event::StepDone {
+                leg: Leg::LeftHind,
+                ..
+            }
+        )),
+        "LH stood on the slippery patch"
+    );
+}
+
+/// The same landing without the press: the foot stands on the patch and slides in
+/// stance (so the test above can fail).
+#[test]
+fn without_the_press_the_foot_stands_and_slides() {
+    let (events, slip) = first_step(LandingPress::Off);
+    assert!(
+        !events.iter().any(|e| matches!(e, Event::Pressed { .. })),
+        "pressed with the press off"
+    );
+    assert!(
+        events.iter().any(|e| matches!(
+            e,
+            Event::StepDone {
+                leg: Leg::LeftHind,
+                ..
+            }
+        )),
+        "LH did not stand: {events:?}"
+    );
+    println!("LH stance slip without the press: {:.2} mm", slip * 1e3);
+    assert!(slip > 1e-3, "LH slid only {slip} m in stance");
+}

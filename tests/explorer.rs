@@ -19,6 +19,9 @@ struct Ground {
     mu: f64,
     /// Height of a step up on the side `x + y > 5 mm` (a diagonal tile boundary), m.
     step_m: f64,
+    /// Another friction beyond a line: `(point, direction, mu)`, the points `p` with
+    /// `(p - point)·direction > 0` have friction `mu` (a tile boundary in friction only).
+    grip: Option<(Vector3<f64>, Vector3<f64>, f64)>,
 }
 
 impl Ground {
@@ -29,6 +32,14 @@ impl Ground {
             normal_right: Vector3::z_axis(),
             mu,
             step_m: 0.0,
+            grip: None,
+        }
+    }
+
+    fn mu_at(&self, p: &Vector3<f64>) -> f64 {
+        match self.grip {
+            Some((point, dir, mu)) if (p - point).dot(&dir) > 0.0 => mu,
+            _ => self.mu,
         }
     }
 
@@ -79,7 +90,7 @@ impl Foot {
                 let n = g.normal_at(&self.p).into_inner();
                 let push = -n.dot(&cmd.force_W);
                 let f_t = cmd.force_W + n * push;
-                if push > 0.0 && f_t.norm() <= g.mu * push {
+                if push > 0.0 && f_t.norm() <= g.mu_at(&self.p) * push {
                     // Stuck: the ground balances the push.
                 } else if push > 0.0 {
                     // Slides: follows the commanded tangential motion on the surface.
@@ -157,6 +168,7 @@ fn explorer_recovers_normal_and_a_conservative_mu() {
             normal_right: n,
             mu,
             step_m: 0.0,
+            grip: None,
         };
         for friction in [FrictionStrategy::bisection(), FrictionStrategy::paper()] {
             let ex = run(
@@ -207,6 +219,7 @@ fn bisection_is_faster_than_the_paper_schedule() {
         normal_right: n,
         mu: 0.6,
         step_m: 0.0,
+        grip: None,
     };
     let b = run(
         settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
@@ -229,6 +242,7 @@ fn an_edge_is_reported_non_planar_without_slides() {
         normal_right: slope_normal(0.4, 0.0),
         mu: 0.6,
         step_m: 0.0,
+        grip: None,
     };
     let ex = run(
         settings(NormalCriterion::calibrated(), FrictionStrategy::bisection()),
@@ -255,6 +269,7 @@ fn a_step_inside_the_pattern_is_found_by_the_centre_touch() {
         normal_right: Vector3::z_axis(),
         mu: 0.6,
         step_m: 0.01,
+        grip: None,
     };
     let mut s = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
     // The ring alone: its four touches, no more (more touches in between would see it).
@@ -399,6 +414,7 @@ fn slide_force_keeps_the_ratio_under_the_cap() {
         normal_right: n,
         mu: 0.9,
         step_m: 0.0,
+        grip: None,
     };
     let mut checked = 0;
     let mut was_sliding = false;
@@ -477,6 +493,7 @@ fn moves_between_touches_clear_an_unseen_slope() {
             normal_right: n,
             mu: 0.8,
             step_m: 0.0,
+            grip: None,
         };
         let mut s = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
         let lowest = lowest_transfer_command(s, &ground);
@@ -585,4 +602,54 @@ fn a_slide_that_leaves_the_fitted_plane_rejects_the_foothold() {
             assert!(e.cone().is_err());
         }
     }
+}
+
+/// Slides that slip carry the foot a slide length at a time; one that then sticks beyond
+/// a friction boundary reads the other tile's grip. A return to where the slides began
+/// keeps every slide on the patch the foot stands on: the estimate is conservative for
+/// it. The boundary lies half a slide length from the centre touch along the first
+/// slide; past it the friction is 0.9, at the centre 0.3. Without returns (a return
+/// distance of 1 m) the same exploration overestimates, so the test can fail.
+#[test]
+fn slides_return_to_the_centre_touch_and_stay_on_its_patch() {
+    let p_star = Vector3::new(0.2, 0.1, 0.0);
+    let base = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
+    // The first slide's direction and the centre touch, on uniform ground.
+    let mut first_dir = None;
+    let ex = run_observed(base, &Ground::flat(0.3), p_star, &mut |ex, _| {
+        if first_dir.is_none() && ex.phase() == ExplorerPhase::Sliding {
+            first_dir = Some(ex.slide_direction());
+        }
+    });
+    let (dir, home) = (first_dir.unwrap(), ex.estimate().stand_point().unwrap());
+    let length = base.slide.length_m;
+    let ground = Ground {
+        grip: Some((home + dir * (0.5 * length), dir, 0.9)),
+        ..Ground::flat(0.3)
+    };
+    let with_returns = ExplorerSettings {
+        slide: SlideSettings {
+            return_distance_m: 0.25 * length,
+            ..base.slide
+        },
+        ..base
+    };
+    let e = *run(with_returns, &ground, p_star).estimate();
+    println!("with returns: mu {:.3}, {} slides", e.mu, e.slides);
+    assert!(e.failure.is_none(), "{e:?}");
+    assert!(
+        e.mu <= 0.3,
+        "estimate {} above the stand point's mu 0.3",
+        e.mu
+    );
+    let without = ExplorerSettings {
+        slide: SlideSettings {
+            return_distance_m: 1.0,
+            ..base.slide
+        },
+        ..base
+    };
+    let e = *run(without, &ground, p_star).estimate();
+    println!("without returns: mu {:.3}, {} slides", e.mu, e.slides);
+    assert!(e.mu > 0.31, "without returns the estimate was {}", e.mu);
 }

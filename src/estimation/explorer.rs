@@ -71,6 +71,15 @@ pub struct SlideSettings {
     /// noise at tick `Δt` (a quarter at 400 Hz for the default 0.02) and delays the force by
     /// `τ`, a tenth of the shortest slide; the creep model includes it. Default 0.02.
     pub force_filter_s: f64,
+    /// A slide that leaves the foot farther than this from where the slides began (the
+    /// centre touch, where the foot will stand), along the surface, m, is followed by a
+    /// return: the foot lifts and touches down there again before the next slide, so that
+    /// every slide is made on the patch the foot will stand on. A slipping slide moves the
+    /// foot 10–25 mm; without returns, measured at noise ×3 on the compact robot, the
+    /// foot wandered 3 cm from its centre touch across a tile boundary, stuck there at
+    /// ratios up to 0.47 on mu* 0.87 and the estimate for the landed tile (mu* 0.40) was
+    /// 0.465. Default 0.0075 (half the slide length; the layer scales it with the robot).
+    pub return_distance_m: f64,
 }
 
 impl Default for SlideSettings {
@@ -90,6 +99,7 @@ impl Default for SlideSettings {
             max_duration_factor: 4.0,
             force_sigma_n: 0.25,
             force_filter_s: 0.02,
+            return_distance_m: 0.015,
         }
     }
 }
@@ -114,6 +124,7 @@ impl SlideSettings {
         )?;
         in_range("settle_s", self.settle_s, 0.0, 10.0, "[0, 10]")?;
         positive("slip_displacement_m", self.slip_displacement_m)?;
+        positive("return_distance_m", self.return_distance_m)?;
         in_range("slip_noise_z", self.slip_noise_z, 0.0, 10.0, "[0, 10]")?;
         in_range(
             "effective_mass_kg",
@@ -694,6 +705,11 @@ pub struct Explorer {
     min_window: u32,
     /// Where the centre touch is: not yet asked for, under way, made.
     centre: CentreTouch,
+    /// Where the slides began (the contact of the touch they start from), world, m.
+    slide_home_W: Option<Vector3<f64>>,
+    /// The foot is on its way back to `slide_home_W` (lift and touch again) after a slide
+    /// that left it farther than [`SlideSettings::return_distance_m`].
+    returning: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -732,6 +748,8 @@ impl Explorer {
             tick_s: 0.0025,
             min_window: settings.detector.debounce_samples,
             centre: CentreTouch::NotYet,
+            slide_home_W: None,
+            returning: false,
         })
     }
 
@@ -891,6 +909,8 @@ impl Explorer {
         self.noise_dof = 0.0;
         self.slide_mass_kg = self.settings.slide.effective_mass_kg;
         self.centre = CentreTouch::NotYet;
+        self.slide_home_W = None;
+        self.returning = false;
         self.min_window = u32::MAX;
         let angle = self.settings.pattern.initial_angle(0);
         self.begin_transfer(foot_W, angle, time_s);
@@ -1105,6 +1125,15 @@ impl Explorer {
                 self.finish(t, None);
                 return Ok(hold(m.position_W));
             }
+            // Back to where the slides began when this one left the foot too far from it.
+            if let Some(home) = self.slide_home_W {
+                let d = m.position_W - home;
+                if (d - n * n.dot(&d)).norm() > s.return_distance_m {
+                    self.returning = true;
+                    self.begin_transfer(m.position_W, 0.0, t);
+                    return Ok(hold(m.position_W));
+                }
+            }
             self.phase = Phase::Settle {
                 anchor_W: m.position_W,
                 t0: t,
@@ -1215,6 +1244,17 @@ impl Explorer {
     fn on_contact(&mut self, c: Vector3<f64>, t: f64) -> FootCommand {
         let scatter = self.detector.last_scatter();
         self.add_noise(scatter.sum_sq_m2, scatter.dof);
+        if self.returning {
+            // Back where the slides began: settle and slide again (not a touch of the
+            // plane's).
+            self.returning = false;
+            self.phase = Phase::Settle {
+                anchor_W: c,
+                t0: t,
+                still: Window::default(),
+            };
+            return hold(c);
+        }
         let k = self.report.touches;
         self.report.contacts_W[k] = c;
         self.report.touches = k + 1;
@@ -1261,6 +1301,7 @@ impl Explorer {
                         self.begin_transfer(c, 0.0, t);
                         return hold(c);
                     }
+                    self.slide_home_W = Some(c);
                     self.phase = Phase::Settle {
                         anchor_W: c,
                         t0: t,
@@ -1292,7 +1333,11 @@ impl Explorer {
 
     fn begin_transfer(&mut self, from_W: Vector3<f64>, angle: f64, t: f64) {
         let k = self.report.touches;
-        self.angles[k] = angle;
+        if !self.returning
+            && let Some(a) = self.angles.get_mut(k)
+        {
+            *a = angle;
+        }
         let n = self.normal_guess_W.into_inner();
         let motion = self.settings.motion;
         let lifted = from_W + n * motion.retract_m;
@@ -1302,7 +1347,10 @@ impl Explorer {
             t0: t,
             duration: (motion.retract_m / motion.transfer_speed_mps).max(motion.min_transfer_s),
         };
-        let mut target = if self.centre == CentreTouch::Approaching {
+        let home = self.slide_home_W.filter(|_| self.returning);
+        let mut target = if let Some(h) = home {
+            h
+        } else if self.centre == CentreTouch::Approaching {
             self.settings.pattern.centre_target(&self.p_star_W)
         } else {
             self.settings.pattern.target(&self.p_star_W, angle)
@@ -1330,7 +1378,11 @@ impl Explorer {
             let nz = normal.z.max(0.2);
             let dz =
                 -(normal.x * (target.x - centroid.x) + normal.y * (target.y - centroid.y)) / nz;
-            target.z = centroid.z + dz + self.settings.pattern.hover_height_m;
+            // A return to where the slides began approaches from a quarter of the hover
+            // height: that spot has been touched, the plane is known there.
+            let hover =
+                if home.is_some() { 0.25 } else { 1.0 } * self.settings.pattern.hover_height_m;
+            target.z = centroid.z + dz + hover;
         }
         let fast_m = unknown_run * motion.slope_clearance_rad.tan();
         target.z += fast_m;

@@ -635,6 +635,7 @@ pub fn scale_explorer(e: &ExplorerSettings, scale: &RobotScale) -> ExplorerSetti
     e.slide.force_sigma_n *= m;
     e.slide.effective_mass_kg *= m;
     e.slide.slip_displacement_m *= l;
+    e.slide.return_distance_m *= l;
     e.motion.retract_m *= l;
     e.motion.max_depth_m *= l;
     e

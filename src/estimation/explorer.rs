@@ -78,7 +78,9 @@ pub struct SlideSettings {
     /// foot 10–25 mm; without returns, measured at noise ×3 on the compact robot, the
     /// foot wandered 3 cm from its centre touch across a tile boundary, stuck there at
     /// ratios up to 0.47 on mu* 0.87 and the estimate for the landed tile (mu* 0.40) was
-    /// 0.465. Default 0.0075 (half the slide length; the layer scales it with the robot).
+    /// 0.465. Default 0.015, the slide length (the layer scales it with the robot): half
+    /// of it returned after nearly every slip and added 0.43 s to a 2.8 s exploration;
+    /// a slide length returns a foot that slipped beyond its own slide.
     pub return_distance_m: f64,
 }
 

@@ -1380,10 +1380,16 @@ impl Explorer {
             let nz = normal.z.max(0.2);
             let dz =
                 -(normal.x * (target.x - centroid.x) + normal.y * (target.y - centroid.y)) / nz;
-            // A return to where the slides began approaches from a quarter of the hover
-            // height: that spot has been touched, the plane is known there.
-            let hover =
-                if home.is_some() { 0.25 } else { 1.0 } * self.settings.pattern.hover_height_m;
+            // A return to where the slides began approaches from less than the hover
+            // height (that spot has been touched, the plane is known there): from a
+            // quarter of it, but at least 4 σ of the measured position noise above the
+            // plane, so that the approach starts clear of the ground.
+            let full = self.settings.pattern.hover_height_m;
+            let hover = if home.is_some() {
+                (0.25 * full).max(4.0 * self.position_noise_m()).min(full)
+            } else {
+                full
+            };
             target.z = centroid.z + dz + hover;
         }
         let fast_m = unknown_run * motion.slope_clearance_rad.tan();

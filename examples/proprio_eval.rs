@@ -245,7 +245,11 @@ impl SimObserver for Watch {
             && phase != ExplorerPhase::Approaching
             && self.first_contact_s.is_some()
         {
-            self.missed += 1;
+            // An approach that ends settling without a new touch is a slide's return to
+            // the centre touch (`SlideSettings::return_distance_m`), not a missed touch.
+            if phase != ExplorerPhase::Settling {
+                self.missed += 1;
+            }
             self.first_contact_s = None;
         }
         if phase == ExplorerPhase::Sliding && self.last_phase != Some(ExplorerPhase::Sliding) {

@@ -40,7 +40,7 @@ use crate::planning::{
 };
 use crate::wbc::{
     Controller, Leg, LegCommand, LegForceObserver, RobotData, RobotModel, RobotState, StanceForces,
-    SwingCommand, TrunkTarget, WbcError,
+    SwingCommand, TrunkTarget, WbcError, narrowed_mu,
 };
 
 /// Capacity of a tick's event queue (a tick emits at most four).
@@ -407,6 +407,19 @@ struct Press {
 /// About a third of a second per explored landing: the ramp is slow against the leg's
 /// dynamics (the landing's own transient has passed in the start window's 50 ms at the
 /// swing's 1500 N/m on a ~1 kg leg, time constant ~25 ms).
+impl Press {
+    /// The start window's mean contact point, world, m.
+    fn start_mean(&self) -> Vector3<f64> {
+        self.start_sum / f64::from(self.start_n)
+    }
+
+    /// How far `p` (world, m) lies from the start window's mean along the surface, m.
+    fn moved(&self, p: &Vector3<f64>) -> f64 {
+        let d = p - self.start_mean();
+        (d - self.normal * self.normal.dot(&d)).norm()
+    }
+}
+
 const PRESS_RAMP_S: f64 = 0.15;
 const PRESS_HOLD_S: f64 = 0.15;
 const PRESS_WINDOW_S: f64 = 0.05;
@@ -783,12 +796,7 @@ impl HapticCrawl {
             let LegCommand::Stance(cone) = self.legs[leg.index()] else {
                 continue;
             };
-            let mu = match s.cone_mode {
-                crate::wbc::ConeMode::Shrunk => cone.shrunk_mu().unwrap_or(0.0),
-                crate::wbc::ConeMode::Nominal => cone.mu(),
-            };
-            let half = mu.atan();
-            let mu = (half - s.friction_margin_rad).max(0.5 * half).tan();
+            let mu = narrowed_mu(s.cone_mode, s.friction_margin_rad, &cone).unwrap_or(0.0);
             *slot = crate::wbc::apex_offset(
                 s.friction_model,
                 mu,
@@ -1093,15 +1101,10 @@ impl HapticCrawl {
                 // twice the slip displacement and 6 σ of one sample from the start
                 // window's mean (a still foot crosses 6 σ in ~1e-9 of its samples).
                 if el >= PRESS_WINDOW_S && press.start_n > 0 {
-                    let a = press.start_sum / f64::from(press.start_n);
-                    let d = p - a;
-                    let n = press.normal;
-                    let moved = (d - n * n.dot(&d)).norm();
-                    let explorer = self.probe.explorer();
-                    let s = &explorer.settings().slide;
-                    let sigma =
-                        explorer.position_noise_m() * (1.0 + 1.0 / f64::from(press.start_n)).sqrt();
-                    if moved > (2.0 * s.slip_displacement_m).max(6.0 * sigma) {
+                    let moved = press.moved(&p);
+                    let sigma = self.press_sigma(press.start_n, 1);
+                    let slip_m = self.probe.explorer().settings().slide.slip_displacement_m;
+                    if moved > (2.0 * slip_m).max(6.0 * sigma) {
                         press.end_sum = p;
                         press.end_n = 1;
                         return self.end_press(leg, &press, t);
@@ -1551,15 +1554,10 @@ impl HapticCrawl {
     /// else the foothold is rejected ([`RejectReason::SlidUnderLoad`]), the plugin
     /// remembers it so, and the step's next alternative is tried.
     fn end_press(&mut self, leg: Leg, press: &Press, t: f64) -> Result<bool> {
-        let a = press.start_sum / f64::from(press.start_n);
-        let b = press.end_sum / f64::from(press.end_n);
-        let n = press.normal;
-        let d = b - a;
-        let displacement_m = (d - n * n.dot(&d)).norm();
-        let explorer = self.probe.explorer();
-        let s = &explorer.settings().slide;
-        let sigma = explorer.position_noise_m()
-            * (1.0 / f64::from(press.start_n) + 1.0 / f64::from(press.end_n)).sqrt();
+        let a = press.start_mean();
+        let displacement_m = press.moved(&(press.end_sum / f64::from(press.end_n)));
+        let sigma = self.press_sigma(press.start_n, press.end_n);
+        let s = &self.probe.explorer().settings().slide;
         // One standard deviation and twice the slip displacement more than a slide's
         // threshold: the displacements of still feet under the press have a heavier tail
         // than the noise alone (measured over 104 presses on flat footholds of two 1.5 m
@@ -1598,6 +1596,13 @@ impl HapticCrawl {
         self.plugin.overrule(&centre, reason);
         self.next_alternative(reason, t)?;
         Ok(true)
+    }
+
+    /// The standard deviation of the difference of two means of `n_a` and `n_b` foot
+    /// positions, m, from the explorer's measured position noise.
+    fn press_sigma(&self, n_a: u32, n_b: u32) -> f64 {
+        self.probe.explorer().position_noise_m()
+            * (1.0 / f64::from(n_a) + 1.0 / f64::from(n_b)).sqrt()
     }
 
     fn stand_on(&mut self, leg: Leg, purpose: Landing, t: f64) {

@@ -38,6 +38,7 @@ pub use model::{
 };
 pub use observer::{LegForceObserver, ObserverSettings};
 pub use probe_cap::{ProbeCapProblem, ProbeCapSolver};
+pub(crate) use socp::narrowed_mu;
 pub use socp::{
     ConeMode, DEFAULT_FORCE_ERROR_N, ExternalForce, FrictionModel, SolverNumerics, StanceContact,
     StanceForceSettings, StanceForceSolver, StanceForces, StanceProblem, Tracking, apex_offset,

@@ -1137,26 +1137,34 @@ pub(crate) fn clarabel_solver(
     Ok(solver)
 }
 
+/// The coefficient the stance SOCP uses for `cone`: `mu` ([`ConeMode::Nominal`]) or the
+/// shrunk one ([`ConeMode::Shrunk`]), its half-angle narrowed by `margin_rad` (at most to
+/// half): `tan(max(atan(mu) - margin, atan(mu)/2))`. `None` for a cone too uncertain to
+/// shrink.
+pub(crate) fn narrowed_mu(mode: ConeMode, margin_rad: f64, cone: &FrictionCone) -> Option<f64> {
+    let mu = match mode {
+        ConeMode::Nominal => cone.mu(),
+        ConeMode::Shrunk => cone.shrunk_mu().ok()?,
+    };
+    Some(if margin_rad > 0.0 {
+        let half_angle = mu.atan();
+        (half_angle - margin_rad).max(0.5 * half_angle).tan()
+    } else {
+        mu
+    })
+}
+
 pub(crate) fn cone_terms(
     mode: ConeMode,
     margin_rad: f64,
     leg: Leg,
     c: &StanceContact,
 ) -> Result<ConeTerms> {
-    let mu = match mode {
-        ConeMode::Nominal => c.cone.mu(),
-        ConeMode::Shrunk => c.cone.shrunk_mu().map_err(|_| WbcError::ConeTooUncertain {
-            leg,
-            mu: c.cone.mu(),
-            delta_rad: c.cone.angle_error_bound(),
-        })?,
-    };
-    let mu = if margin_rad > 0.0 {
-        let half_angle = mu.atan();
-        (half_angle - margin_rad).max(0.5 * half_angle).tan()
-    } else {
-        mu
-    };
+    let mu = narrowed_mu(mode, margin_rad, &c.cone).ok_or(WbcError::ConeTooUncertain {
+        leg,
+        mu: c.cone.mu(),
+        delta_rad: c.cone.angle_error_bound(),
+    })?;
     let R = c.cone.frame();
     Ok((
         c.cone.normal().into_inner(),

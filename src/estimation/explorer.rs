@@ -251,7 +251,9 @@ impl SlideSettings {
 pub struct MotionSettings {
     /// Approach speed along the normal guess, m/s. Default 0.25.
     pub approach_speed_mps: f64,
-    /// Average speed of the moves between touches, m/s. Default 0.8.
+    /// Peak speed of the moves between touches, m/s: each move is a cubic smoothstep whose
+    /// duration is 1.5 × distance / this (its peak speed is 1.5 times its average).
+    /// Default 0.8.
     pub transfer_speed_mps: f64,
     /// Shortest move between touches, s. Default 0.04.
     pub min_transfer_s: f64,
@@ -1200,16 +1202,24 @@ impl Explorer {
     }
 
     /// The coming slide's duration, s: the shortest of `length_m / speed_mps` times 1,
-    /// 1.5, 2, 3, 4, 6, 8, 12, 16, 20 (up to `max_duration_factor`) whose creep fraction is
-    /// at most `max_creep_fraction` with the measured noise (the longest allowed when none
-    /// is).
+    /// 1.1, 1.2, ..., 2 (steps of 0.1), 3, 4, 6, 8, 12, 16, 20 (up to
+    /// `max_duration_factor`) whose creep fraction is at most `max_creep_fraction` with the
+    /// measured noise (the longest allowed when none is). The steps of 0.1 up to twice
+    /// the base duration (the grid was 1, 1.5, 2 there) give the shortest slide the same
+    /// creep bound allows: in the exploration test's flat mu* 0.4 trial (crate's robot,
+    /// default noise), 7 of 8 slides took 1.5 times the base duration (0.19 s), where 1.2
+    /// (0.15 s) already met the bound; the exploration took 3.39 s instead of 3.55 s.
     fn plan_slide(&self, start_samples: u32) -> f64 {
         let s = self.settings.slide;
         let base = s.duration();
         let mu_k = self.friction.next_ratio();
         let tick = self.tick_s.max(1e-5);
         let mut chosen = base * s.max_duration_factor;
-        for f in [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 20.0] {
+        const FACTORS: [f64; 18] = [
+            1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0,
+            20.0,
+        ];
+        for f in FACTORS {
             if f > s.max_duration_factor {
                 break;
             }

@@ -42,6 +42,18 @@ pub struct ControllerSettings {
     /// (the feed-forward force is not limited): a swing foot that hits an unseen edge
     /// pushes the robot with at most this. Default 30.
     pub max_swing_impedance_force_n: f64,
+    /// Adds the momentum rate of each freely swinging leg ([`SwingCommand::is_free_swing`])
+    /// to the trunk's desired wrench,
+    /// so that the stance feet supply it instead of the trunk. The leg's joint
+    /// accelerations are taken as `q̈ = M(q)⁻¹ Jᵀ F` for its swing force `F` (the torques
+    /// beyond gravity compensation, base held still); the wrench is the leg bodies' linear
+    /// momentum rate and their angular momentum rate about the robot's centre of mass
+    /// ([`super::RobotModel::leg_momentum`]). Without it a fast swing's reaction rocks the
+    /// trunk: measured on the compact robot (default field, seed 2), a hind swing at
+    /// 1 m/s with impedance forces up to 22 N pitched the trunk by ±0.035 rad and unloaded
+    /// the front stance foot opposite it from 33 N to 1 N for 0.15 s, and that foot slid.
+    /// Default true.
+    pub swing_reaction_feedforward: bool,
     /// The stance-force SOCP. Default [`StanceForceSettings::default`] with
     /// `friction_margin_rad` 0.03 (the haptic judge's margin, so that the forces keep room
     /// for tracking error: measured on the compact robot without it, the commanded force
@@ -59,6 +71,7 @@ impl Default for ControllerSettings {
             kd_angular: [40.0, 40.0, 30.0],
             torque_limit_fraction: 1.0,
             max_swing_impedance_force_n: 30.0,
+            swing_reaction_feedforward: true,
             stance: StanceForceSettings {
                 friction_margin_rad: 0.03,
                 force_error_n: super::DEFAULT_FORCE_ERROR_N,
@@ -187,6 +200,18 @@ impl SwingCommand {
             pushes_on_ground,
             contact_normal_W: None,
         }
+    }
+
+    /// Whether this is a swing under impedance alone: no feed-forward force, not pushing
+    /// on the ground, not touching a surface. Only then does the controller take the
+    /// leg's torques as accelerating the leg
+    /// ([`ControllerSettings::swing_reaction_feedforward`]); a foot that presses on the
+    /// ground with a feed-forward force (the explorer's settling and slides) does not
+    /// accelerate, the ground takes the force.
+    pub fn is_free_swing(&self) -> bool {
+        !self.pushes_on_ground
+            && self.contact_normal_W.is_none()
+            && self.f_ff_W.iter().all(|x| *x == 0.0)
     }
 
     /// The same command with the foot touching a surface of outward normal `normal_W`
@@ -328,6 +353,31 @@ impl Controller {
 
     /// The desired wrench about the COM from the trunk PD (gravity included), world,
     /// `[N; N·m]`, for the state and target given, using the COM in `self.data()`.
+    /// The momentum rate of `leg`'s bodies (world; force, then moment about the robot's
+    /// centre of mass) under joint torques `tau_F` beyond gravity compensation, base held
+    /// still: see [`ControllerSettings::swing_reaction_feedforward`]. Zero if the leg's
+    /// mass matrix is singular (a massless leg).
+    fn swing_reaction(&self, leg: Leg, tau_F: &Vector3<f64>) -> Vector6<f64> {
+        let q_leg = self
+            .data
+            .joint_angles()
+            .fixed_rows::<3>(3 * leg.index())
+            .into_owned();
+        let m = self.model.leg_momentum(leg, &q_leg);
+        let Some(chol) = m.mass_matrix.cholesky() else {
+            return Vector6::zeros();
+        };
+        let qdd = chol.solve(tau_F);
+        let X_WB = self.data.base_pose();
+        let p_rate = X_WB.rotation * (m.linear * qdd);
+        let l_rate_B = X_WB.rotation * (m.angular * qdd);
+        let l_rate = l_rate_B + (X_WB.translation.vector - self.data.com()).cross(&p_rate);
+        let mut w = Vector6::zeros();
+        w.fixed_rows_mut::<3>(0).copy_from(&p_rate);
+        w.fixed_rows_mut::<3>(3).copy_from(&l_rate);
+        w
+    }
+
     fn trunk_wrench(&self, state: &RobotState, t: &TrunkTarget) -> Vector6<f64> {
         let s = &self.settings;
         let input = state;
@@ -414,7 +464,7 @@ impl Controller {
             }
         }
         let input = &state;
-        let wrench_des = self.trunk_wrench(input, trunk);
+        let mut wrench_des = self.trunk_wrench(input, trunk);
         let mut tau = SVector::<f64, 12>::zeros();
         let mut contacts = [None; 4];
         let mut external = [None; 4];
@@ -423,6 +473,7 @@ impl Controller {
             f_W: Vector3::zeros(),
         }; 4];
         let mut n_ext = 0;
+        let mut swing_saturated = [false; 12];
         for leg in Leg::ALL {
             let i = leg.index();
             let p_WF = *self.data.foot_position(leg);
@@ -461,7 +512,20 @@ impl Controller {
                             tau_leg[k] += axis_W.dot(&moment);
                         }
                     }
+                    // The swing leg's torques are clipped here, so that its reaction below
+                    // is that of the torques it gets.
+                    for k in 0..3 {
+                        let lim = self.tau_max[3 * i + k];
+                        if tau_leg[k].abs() > lim {
+                            swing_saturated[3 * i + k] = true;
+                            tau_leg[k] = tau_leg[k].clamp(-lim, lim);
+                        }
+                    }
                     tau.fixed_rows_mut::<3>(3 * i).copy_from(&tau_leg);
+                    if self.settings.swing_reaction_feedforward && sc.is_free_swing() {
+                        let tau_F = tau_leg - self.data.gravity_torques(leg);
+                        wrench_des += self.swing_reaction(leg, &tau_F);
+                    }
                     if sc.pushes_on_ground {
                         let e = ExternalForce {
                             p_W: p_WF + lever,
@@ -525,7 +589,7 @@ impl Controller {
                 }
             }
         }
-        let mut saturated = [false; 12];
+        let mut saturated = swing_saturated;
         for j in 0..12 {
             let lim = self.tau_max[j];
             if tau[j] > lim || tau[j] < -lim {

@@ -34,7 +34,8 @@ pub use controller::{
 };
 pub use error::WbcError;
 pub use model::{
-    BaseCollisionBox, LegDescription, LegKinetics, QuadrupedDescription, RobotData, RobotModel,
+    BaseCollisionBox, LegDescription, LegKinetics, LegMomentum, QuadrupedDescription, RobotData,
+    RobotModel,
 };
 pub use observer::{LegForceObserver, ObserverSettings};
 pub use probe_cap::{ProbeCapProblem, ProbeCapSolver};

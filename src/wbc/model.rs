@@ -116,6 +116,23 @@ pub struct LegKinetics {
     pub dT_dq: Vector3<f64>,
 }
 
+/// Momentum matrices of one leg's bodies at given joint angles, in the base frame B with
+/// the base held still: the leg's linear momentum is `linear q̇` (N·s) and its angular
+/// momentum about the base origin is `angular q̇` (N·m·s). With the joint accelerations
+/// `q̈` of a leg in the air, `linear q̈` and `angular q̈` are the rates of change of that
+/// momentum: the wrench the rest of the robot must supply to swing the leg
+/// ([`RobotModel::leg_momentum`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegMomentum {
+    /// Joint-space mass matrix `M(q)`, kg·m² (as [`RobotModel::leg_mass_matrix`]).
+    pub mass_matrix: Matrix3<f64>,
+    /// `Σ m Jv` over the leg's bodies, base frame, kg·m per rad.
+    pub linear: Matrix3<f64>,
+    /// `Σ (c × m Jv + I Jω)` over the leg's bodies, about the base origin, base frame,
+    /// kg·m² per rad.
+    pub angular: Matrix3<f64>,
+}
+
 /// One revolute joint of a leg.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointModel {
@@ -711,6 +728,46 @@ impl RobotModel {
             &Vector3::zeros(),
         )
         .2
+    }
+
+    /// The momentum matrices of `leg`'s bodies at joint angles `q_leg` (rad, base to foot),
+    /// base frame: see [`LegMomentum`]. They depend on the leg's own angles only.
+    /// Allocates nothing.
+    pub fn leg_momentum(&self, leg: Leg, q_leg: &Vector3<f64>) -> LegMomentum {
+        let lm = &self.legs[leg.index()];
+        let mut X = Isometry3::identity();
+        let mut axes = [Vector3::zeros(); 3];
+        let mut origins = [Vector3::zeros(); 3];
+        let mut out = LegMomentum {
+            mass_matrix: Matrix3::zeros(),
+            linear: Matrix3::zeros(),
+            angular: Matrix3::zeros(),
+        };
+        for k in 0..3 {
+            let jm = &lm.joints[k];
+            let rot = UnitQuaternion::from_axis_angle(&jm.axis_J, q_leg[k]);
+            X = X * jm.X_PJ * Isometry3::from_parts(Translation3::identity(), rot);
+            axes[k] = X.rotation * jm.axis_J.into_inner();
+            origins[k] = X.translation.vector;
+            let body = &lm.bodies[k];
+            if body.mass <= 0.0 {
+                continue;
+            }
+            let c = (X * nalgebra::Point3::from(body.p_BCom)).coords;
+            let R = X.rotation.to_rotation_matrix();
+            let I = R.matrix() * body.I_Com * R.matrix().transpose();
+            let mut Jv = Matrix3::zeros();
+            let mut Jw = Matrix3::zeros();
+            for j in 0..=k {
+                Jv.set_column(j, &axes[j].cross(&(c - origins[j])));
+                Jw.set_column(j, &axes[j]);
+            }
+            out.mass_matrix += Jv.transpose() * Jv * body.mass + Jw.transpose() * I * Jw;
+            let mJv = Jv * body.mass;
+            out.linear += mJv;
+            out.angular += c.cross_matrix() * mJv + I * Jw;
+        }
+        out
     }
 
     /// Kinetic energy (J), generalised momentum `∂T/∂q̇` (N·m·s) and mass matrix of `leg`'s

@@ -1,0 +1,176 @@
+//! The momentum matrices of a leg (`RobotModel::leg_momentum`), which the controller's
+//! swing-reaction feed-forward uses, against independent quantities of the same model:
+//! the linear matrix is the derivative of the leg's mass-weighted centre of mass, the
+//! mass matrix is `leg_mass_matrix`, and the angular momentum about the hip axis is the
+//! hip's generalised momentum `(M q̇)₀`. On both robots in `assets/` and every leg.
+
+#![allow(non_snake_case)]
+
+use haptic_foothold::locomotion::RobotFile;
+use haptic_foothold::wbc::{Leg, RobotModel};
+use nalgebra::{SVector, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn robots() -> Vec<RobotModel> {
+    ["quadruped.toml", "compact.toml"]
+        .iter()
+        .map(|f| {
+            let path = format!("{}/assets/{f}", env!("CARGO_MANIFEST_DIR"));
+            RobotFile::load(&path).unwrap().model().unwrap()
+        })
+        .collect()
+}
+
+fn com_times_mass(model: &RobotModel, q: &SVector<f64, 12>) -> Vector3<f64> {
+    let mut data = model.make_data();
+    model
+        .update(&mut data, &Vector3::zeros(), &UnitQuaternion::identity(), q)
+        .unwrap();
+    *data.com() * model.total_mass()
+}
+
+#[test]
+fn leg_momentum_matches_the_com_derivative_the_mass_matrix_and_the_hip_momentum() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for model in robots() {
+        for leg in Leg::ALL {
+            for _ in 0..5 {
+                let li = leg.index();
+                let mut q = SVector::<f64, 12>::zeros();
+                let q_leg = Vector3::new(
+                    rng.random_range(-0.3..0.3),
+                    rng.random_range(0.2..1.0),
+                    rng.random_range(-1.8..-0.8),
+                );
+                q.fixed_rows_mut::<3>(3 * li).copy_from(&q_leg);
+                let m = model.leg_momentum(leg, &q_leg);
+                // Linear: d(m c)/dq by central differences of the whole robot's COM (the
+                // other bodies do not move with this leg's joints).
+                let h = 1e-6;
+                for j in 0..3 {
+                    let (mut qp, mut qm) = (q, q);
+                    qp[3 * li + j] += h;
+                    qm[3 * li + j] -= h;
+                    let d = (com_times_mass(&model, &qp) - com_times_mass(&model, &qm)) / (2.0 * h);
+                    let err = (d - m.linear.column(j)).norm();
+                    assert!(err < 1e-6, "{leg:?} joint {j}: linear column off by {err}");
+                }
+                let M = model.leg_mass_matrix(leg, &q_leg);
+                assert!((M - m.mass_matrix).norm() < 1e-12 * (1.0 + M.norm()));
+                // Angular: about the hip joint's origin, along its axis, the leg's angular
+                // momentum is the hip's generalised momentum.
+                let mut data = model.make_data();
+                model
+                    .update(
+                        &mut data,
+                        &Vector3::zeros(),
+                        &UnitQuaternion::identity(),
+                        &q,
+                    )
+                    .unwrap();
+                let X0 = data.joint_pose(leg, 0).unwrap();
+                let o0 = X0.translation.vector;
+                let a0 = X0.rotation * model.leg(leg).joints[0].axis_J.into_inner();
+                for _ in 0..3 {
+                    let qd = Vector3::new(
+                        rng.random_range(-5.0..5.0),
+                        rng.random_range(-5.0..5.0),
+                        rng.random_range(-5.0..5.0),
+                    );
+                    let l_o0 = m.angular * qd - o0.cross(&(m.linear * qd));
+                    let p0 = (m.mass_matrix * qd)[0];
+                    let err = (a0.dot(&l_o0) - p0).abs();
+                    assert!(
+                        err < 1e-9 * (1.0 + p0.abs()),
+                        "{leg:?}: hip momentum {p0} against {}",
+                        a0.dot(&l_o0)
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// A hind leg of the compact robot swung back and forth in the air at the gait's stride and
+/// swing speed while the other three stand (flat start area of a walk's world, trunk
+/// shifted over the stance triangle first). Returns the largest trunk angular rate, rad/s,
+/// and the smallest true normal force of a stance foot, N, during the swing.
+fn rocking(feedforward: bool) -> (f64, f64) {
+    use haptic_foothold::FrictionCone;
+    use haptic_foothold::sim::{WalkSettings, walk_world};
+    use haptic_foothold::wbc::{
+        Controller, ControllerInput, LegCommand, SwingCommand, TrunkTarget,
+    };
+
+    let path = format!("{}/assets/compact.toml", env!("CARGO_MANIFEST_DIR"));
+    let file = RobotFile::load(&path).unwrap();
+    let model = file.model().unwrap();
+    let settings = WalkSettings::default();
+    let resolved = settings.resolve(&model, &file.gait).unwrap();
+    let mut world = walk_world(&model, &settings, &resolved).unwrap();
+    let mut cs = resolved.controller.clone();
+    cs.swing_reaction_feedforward = feedforward;
+    let mut controller = Controller::new(model.clone(), cs).unwrap();
+    let cone = FrictionCone::exact(Vector3::z(), settings.terrain.start_mu).unwrap();
+    let swing_leg = Leg::LeftHind;
+    let feet = world.ground_truth().feet.map(|f| f.p_WF);
+    let start = world.ground_truth().state;
+    let stance: Vec<Leg> = Leg::ALL.into_iter().filter(|l| *l != swing_leg).collect();
+    let centroid = stance.iter().map(|l| feet[l.index()]).sum::<Vector3<f64>>() / 3.0;
+    let mut trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
+    let mut legs = [LegCommand::Stance(cone); 4];
+    let g = &resolved.gait;
+    let omega = 2.0 * g.swing_speed_mps / g.stride_m;
+    let p0 = feet[swing_leg.index()];
+    let (mut max_w, mut min_fn) = (0.0_f64, f64::INFINITY);
+    let dt = world.settings().physics.control_period_s;
+    let t_end = 4.0;
+    let mut t = 0.0_f64;
+    while t < t_end {
+        // 1.5 s: shift the trunk over the stance triangle; 0.3 s: lift; then swing.
+        let s = (t / 1.5).min(1.0);
+        let xy = start.p_WB + (centroid - start.p_WB) * s;
+        trunk.p_WB = Vector3::new(xy.x, xy.y, start.p_WB.z);
+        if t >= 1.5 {
+            let lift = ((t - 1.5) / 0.3).min(1.0) * g.swing_clearance_m;
+            let ts = (t - 1.8).max(0.0);
+            let x = 0.5 * g.stride_m * (omega * ts).sin();
+            let vx = 0.5 * g.stride_m * omega * (omega * ts).cos() * f64::from(t >= 1.8);
+            legs[swing_leg.index()] = LegCommand::Swing(SwingCommand::impedance(
+                p0 + Vector3::new(x, 0.0, lift),
+                Vector3::new(vx, 0.0, 0.0),
+                g.swing_stiffness_npm,
+                g.swing_damping_nspm,
+            ));
+        }
+        let state = world.sense();
+        let out = controller
+            .step(&ControllerInput { state, trunk, legs })
+            .unwrap();
+        world.apply(&out.tau).unwrap();
+        world.step_control_period().unwrap();
+        t += dt;
+        if t > 1.8 {
+            let truth = world.ground_truth();
+            max_w = max_w.max(truth.state.w_WB.norm());
+            for l in &stance {
+                min_fn = min_fn.min(truth.feet[l.index()].normal_force());
+            }
+        }
+    }
+    assert!(!world.record().fell);
+    (max_w, min_fn)
+}
+
+#[test]
+fn the_swing_reaction_feedforward_keeps_the_trunk_still_and_the_stance_loaded() {
+    let (w_off, fn_off) = rocking(false);
+    let (w_on, fn_on) = rocking(true);
+    println!("without: trunk rate {w_off:.3} rad/s, lightest stance foot {fn_off:.1} N");
+    println!("with:    trunk rate {w_on:.3} rad/s, lightest stance foot {fn_on:.1} N");
+    // Measured: 0.32 rad/s without, 0.028 with (0.09x). A quarter leaves room for another
+    // machine's float order while still requiring that most of the reaction is gone.
+    assert!(w_on < 0.25 * w_off, "{w_on} against {w_off}");
+    assert!(fn_on > fn_off, "{fn_on} against {fn_off}");
+}

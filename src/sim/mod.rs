@@ -53,7 +53,9 @@ pub use stand::{StandingSettings, standing_configuration};
 pub use terrain::{
     RandomWedgeSettings, SlopeSettings, SurfaceSample, Terrain, TerrainSettings, TileId, TileSpec,
 };
-pub use walk::{WalkFoothold, WalkReport, WalkSettings, walk, walk_observed, walk_world};
+pub use walk::{
+    WalkDriver, WalkFoothold, WalkReport, WalkSettings, walk, walk_observed, walk_world,
+};
 pub use world::{
     EvaluationRecord, FootContactTruth, GroundTruth, MonitorSettings, PhysicsSettings, SimSettings,
     SimWorld, TraceSample, yaw_rotation,

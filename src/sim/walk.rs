@@ -325,38 +325,115 @@ pub fn walk_observed(
     on_foothold: &mut dyn FnMut(&WalkFoothold),
     mut observer: Option<&mut dyn SimObserver>,
 ) -> Result<WalkReport> {
-    settings.validate()?;
-    let resolved = settings.resolve(model, robot_gait)?;
-    let mut world = walk_world(model, settings, &resolved)?;
-    let start_cone = FrictionCone::new(Vector3::z(), settings.terrain.start_mu, 0.0)?;
-    let goal = Vector3::new(
-        settings.terrain.start_center_m[0] + settings.length_m,
-        settings.terrain.start_center_m[1],
-        0.0,
-    );
-    let mut crawl = HapticCrawl::new(model, resolved, start_cone, goal)?;
-    let x0 = world.sense().p_WB.x;
+    let mut driver = WalkDriver::new(model, robot_gait, settings)?;
     if let Some(o) = observer.as_deref_mut() {
-        o.on_start(&world);
+        o.on_start(driver.world());
     }
-    let mut report = WalkReport {
-        seed: settings.terrain.seed,
-        fell: false,
-        reached_goal: false,
-        stop_reason: String::new(),
-        distance_m: 0.0,
-        sim_time_s: 0.0,
-        max_stance_slip_m: 0.0,
-        held_ticks: 0,
-        detours: 0,
-        footholds: Vec::new(),
-    };
-    let mut stop: Option<StopReason> = None;
-    // The foothold record each leg stands on (index into the report), for its slip.
-    let mut standing_on: [Option<usize>; 4] = [None; 4];
-    while stop.is_none() {
+    while driver.tick(on_foothold, observer.as_deref_mut())? {}
+    Ok(driver.finish())
+}
+
+/// The wedge walk's driver loop, one control tick at a time: what [`walk_observed`] runs,
+/// for a caller that wants to stop, time or inspect the walk between ticks (the simulator's
+/// overhead benchmark, `cargo bench --bench sim`, times its ticks).
+#[derive(Debug)]
+pub struct WalkDriver {
+    world: SimWorld,
+    crawl: HapticCrawl,
+    report: WalkReport,
+    stop: Option<StopReason>,
+    x0: f64,
+    max_time_s: f64,
+    /// The foothold record each leg stands on (index into the report), for its slip.
+    standing_on: [Option<usize>; 4],
+    done: bool,
+}
+
+impl WalkDriver {
+    /// The world of [`walk_world`] and a fresh layer, before the first tick.
+    ///
+    /// # Errors
+    /// As [`walk`].
+    pub fn new(
+        model: &RobotModel,
+        robot_gait: &GaitOverrides,
+        settings: &WalkSettings,
+    ) -> Result<Self> {
+        settings.validate()?;
+        let resolved = settings.resolve(model, robot_gait)?;
+        let mut world = walk_world(model, settings, &resolved)?;
+        let start_cone = FrictionCone::new(Vector3::z(), settings.terrain.start_mu, 0.0)?;
+        let goal = Vector3::new(
+            settings.terrain.start_center_m[0] + settings.length_m,
+            settings.terrain.start_center_m[1],
+            0.0,
+        );
+        let crawl = HapticCrawl::new(model, resolved, start_cone, goal)?;
+        let x0 = world.sense().p_WB.x;
+        Ok(Self {
+            world,
+            crawl,
+            report: WalkReport {
+                seed: settings.terrain.seed,
+                fell: false,
+                reached_goal: false,
+                stop_reason: String::new(),
+                distance_m: 0.0,
+                sim_time_s: 0.0,
+                max_stance_slip_m: 0.0,
+                held_ticks: 0,
+                detours: 0,
+                footholds: Vec::new(),
+            },
+            stop: None,
+            x0,
+            max_time_s: settings.max_time_s,
+            standing_on: [None; 4],
+            done: false,
+        })
+    }
+
+    /// The simulated world.
+    pub fn world(&self) -> &SimWorld {
+        &self.world
+    }
+
+    /// The simulated world, mutable: for a caller that acts on the world between ticks
+    /// (a push, a physics-only baseline). The driver's evaluation then covers what it did.
+    pub fn world_mut(&mut self) -> &mut SimWorld {
+        &mut self.world
+    }
+
+    /// The locomotion layer.
+    pub fn crawl(&self) -> &HapticCrawl {
+        &self.crawl
+    }
+
+    /// Whether the walk has ended (stopped, fell or timed out): [`WalkDriver::tick`] then
+    /// does nothing.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// One control tick: sense, step the layer, apply its torques, read its events, step
+    /// the world's control period, then the evaluation (foothold records, stance slip).
+    /// Calls `on_foothold` after each foothold decision and `observer` after the tick.
+    /// Returns whether the walk goes on.
+    ///
+    /// # Errors
+    /// As [`walk`].
+    pub fn tick(
+        &mut self,
+        on_foothold: &mut dyn FnMut(&WalkFoothold),
+        observer: Option<&mut (dyn SimObserver + '_)>,
+    ) -> Result<bool> {
+        if self.done {
+            return Ok(false);
+        }
+        let world = &mut self.world;
+        let report = &mut self.report;
         let state = world.sense();
-        let out = crawl.step(&state)?;
+        let out = self.crawl.step(&state)?;
         world.apply(&out.tau)?;
         if out.held_last_command {
             report.held_ticks += 1;
@@ -364,26 +441,27 @@ pub fn walk_observed(
         for event in &out.events {
             match event {
                 Event::FootholdDecided(r) => {
-                    let f = WalkFoothold::from_record(r, &world);
+                    let f = WalkFoothold::from_record(r, world);
                     on_foothold(&f);
                     report.footholds.push(f);
                 }
                 Event::StepDone { leg, .. } => {
                     world.restart_contact_episode(*leg);
-                    standing_on[leg.index()] = report
+                    self.standing_on[leg.index()] = report
                         .footholds
                         .iter()
                         .rposition(|f| f.leg == *leg && f.is_stance());
                 }
                 Event::Detour { .. } => report.detours += 1,
-                Event::Stopped(reason) => stop = Some(reason.clone()),
+                Event::Stopped(reason) => self.stop = Some(reason.clone()),
                 _ => {}
             }
         }
         let legs = out.legs;
         let commanded = out.forces.as_ref().map(|f| f.f_W);
         world.step_control_period()?;
-        if let Some(o) = observer.as_deref_mut() {
+        if let Some(o) = observer {
+            let crawl = &self.crawl;
             let out = crawl.last_output();
             // The probe while a leg explores or its exploration is judged, and in the tick
             // its last slide or its decision ended the exploration.
@@ -396,7 +474,7 @@ pub fn walk_observed(
                 _ => false,
             });
             o.on_tick(&TickView {
-                world: &world,
+                world,
                 legs: &out.legs,
                 forces: out.forces.as_ref(),
                 probe: exploring.then(|| crawl.probe()),
@@ -408,7 +486,7 @@ pub fn walk_observed(
             let i = leg.index();
             if matches!(legs[i], LegCommand::Stance(_)) {
                 report.max_stance_slip_m = report.max_stance_slip_m.max(record.slip_m[i]);
-                if let Some(f) = standing_on[i].and_then(|k| report.footholds.get_mut(k)) {
+                if let Some(f) = self.standing_on[i].and_then(|k| report.footholds.get_mut(k)) {
                     f.stance_slip_m = f.stance_slip_m.max(record.slip_m[i]);
                     let foot = &world.ground_truth().feet[i];
                     if foot.normal_force() > 1.0
@@ -426,25 +504,38 @@ pub fn walk_observed(
                     }
                 }
             } else {
-                standing_on[i] = None;
+                self.standing_on[i] = None;
             }
         }
         if record.fell {
-            break;
+            self.done = true;
+            return Ok(false);
         }
-        if world.time() >= settings.max_time_s {
-            stop.get_or_insert(StopReason::Requested);
+        if world.time() >= self.max_time_s {
+            self.stop.get_or_insert(StopReason::Requested);
             report.stop_reason = "timed out".to_string();
         }
+        if self.stop.is_some() {
+            self.done = true;
+        }
+        Ok(!self.done)
     }
-    report.fell = world.record().fell;
-    report.reached_goal = matches!(stop, Some(StopReason::ReachedGoal));
-    if report.fell {
-        report.stop_reason = "fell".to_string();
-    } else if report.stop_reason.is_empty() {
-        report.stop_reason = stop.map_or_else(|| "stopped".to_string(), |r| r.to_string());
+
+    /// The walk's report (call after the last tick; before it, the report so far).
+    pub fn finish(mut self) -> WalkReport {
+        let report = &mut self.report;
+        report.fell = self.world.record().fell;
+        report.reached_goal = matches!(self.stop, Some(StopReason::ReachedGoal));
+        if report.fell {
+            report.stop_reason = "fell".to_string();
+        } else if report.stop_reason.is_empty() {
+            report.stop_reason = self
+                .stop
+                .take()
+                .map_or_else(|| "stopped".to_string(), |r| r.to_string());
+        }
+        report.distance_m = self.world.sense().p_WB.x - self.x0;
+        report.sim_time_s = self.world.time();
+        self.report
     }
-    report.distance_m = world.sense().p_WB.x - x0;
-    report.sim_time_s = world.time();
-    Ok(report)
 }

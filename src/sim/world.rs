@@ -574,6 +574,68 @@ impl SimWorld {
         Ok(())
     }
 
+    /// Physics alone, the baseline of the simulator's overhead (`cargo bench --bench sim`,
+    /// group `sim_overhead`, `bare_physics`): `seconds` of physics steps in which each step
+    /// reads the joint angles and rates from rapier, applies the joint-PD hold
+    /// `τ = kp (q_hold − q) − kd q̇` (N·m, clipped to the actuator limits) and steps the
+    /// physics. Nothing else runs: no sensing, no ground truth, no evaluation record,
+    /// no monitor. Afterwards the ground truth is refreshed once, so the world stays
+    /// usable; the record has missed the steps.
+    ///
+    /// # Errors
+    /// [`SimError::NonFinite`] for non-finite inputs and [`SimError::OutOfRange`] for a
+    /// negative gain or duration (nothing stepped), [`SimError::Diverged`] if the physics state became non-finite.
+    pub fn step_bare_joint_pd(
+        &mut self,
+        q_hold: &SVector<f64, 12>,
+        kp: f64,
+        kd: f64,
+        seconds: f64,
+    ) -> Result<()> {
+        finite_all(
+            "bare joint-PD hold",
+            q_hold.iter().chain([kp, kd, seconds].iter()),
+        )?;
+        for (what, value) in [
+            ("bare joint-PD kp", kp),
+            ("bare joint-PD kd", kd),
+            ("bare joint-PD seconds", seconds),
+        ] {
+            if value < 0.0 {
+                return Err(SimError::OutOfRange {
+                    what,
+                    value,
+                    allowed: ">= 0",
+                });
+            }
+        }
+        let end = self.time() + seconds;
+        let dt = self.settings.physics.dt_s;
+        let lim = *self.robot.effort_limits();
+        while self.time() < end - 1e-6 * dt {
+            let st = self.robot.state(
+                &self.physics.bodies,
+                &self.physics.multibody_joints,
+                self.time(),
+                &self.tau,
+            )?;
+            self.tau = SVector::from_fn(|i, _| {
+                (kp * (q_hold[i] - st.q[i]) - kd * st.qd[i]).clamp(-lim[i], lim[i])
+            });
+            self.robot
+                .apply_joint_torques(&self.tau, &mut self.physics.bodies);
+            self.physics.step();
+            self.steps += 1;
+            if !self.physics.quarantine().is_empty() {
+                return Err(SimError::Diverged {
+                    time_s: self.time(),
+                });
+            }
+        }
+        self.ticks = (self.time() / self.settings.physics.control_period_s).round() as u64;
+        self.refresh_truth()
+    }
+
     /// Ground truth after the last step: the exact state and the feet's contact forces.
     /// **For evaluation and tests only**: a controller or estimator reading it would be
     /// using information no robot has.

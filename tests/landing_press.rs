@@ -18,6 +18,23 @@ use nalgebra::Vector3;
 /// 0.8. Returns the events up to the first
 /// step done or the first rejection, and the largest slip of LH in stance after it.
 fn first_step(press: LandingPress) -> (Vec<Event>, f64) {
+    first_step_on(
+        press,
+        TileSpec {
+            center_xy_m: [-0.22, 0.22],
+            size_xy_m: [0.22, 0.3],
+            // Raised above the flat tile everywhere on it (the flat tile's collider lies
+            // under it), by 5 mm at its lowest edge.
+            center_height_m: 0.05,
+            inclination_rad: 0.3,
+            direction_rad: std::f64::consts::FRAC_PI_2,
+            mu: 0.15,
+        },
+    )
+}
+
+/// As [`first_step`], with LH's patch `patch`.
+fn first_step_on(press: LandingPress, patch: TileSpec) -> (Vec<Event>, f64) {
     let file = RobotFile::load(RobotFile::quadruped_default_path()).unwrap();
     let model = file.model().unwrap();
     let settings = LocomotionSettings {
@@ -29,16 +46,7 @@ fn first_step(press: LandingPress) -> (Vec<Event>, f64) {
         ..Default::default()
     };
     let resolved = settings.resolve(&model, &file.gait).unwrap();
-    let slope = TileSpec {
-        center_xy_m: [-0.22, 0.22],
-        size_xy_m: [0.22, 0.3],
-        // Raised above the flat tile everywhere on it (the flat tile's collider lies under
-        // it), by 5 mm at its lowest edge.
-        center_height_m: 0.05,
-        inclination_rad: 0.3,
-        direction_rad: std::f64::consts::FRAC_PI_2,
-        mu: 0.15,
-    };
+    let slope = patch;
     let flat = TileSpec::flat([0.0, 0.0], [20.0, 20.0], 0.8);
     let mut world = SimWorld::new(
         &model,
@@ -165,4 +173,82 @@ fn without_the_press_the_foot_stands_and_slides() {
     );
     println!("LH stance slip without the press: {:.2} mm", slip * 1e3);
     assert!(slip > 1e-3, "LH slid only {slip} m in stance");
+}
+
+/// A flat patch slipperier than the cone says (fixed cone mu 0.9 on mu 0.3, a raised block
+/// 1 cm high): a vertical press could not tell, the press's tangential part (0.8 of the
+/// shrunk cone, outward) slides the foot and the foothold is rejected.
+#[test]
+fn a_flat_foothold_slipperier_than_its_cone_is_rejected_by_the_press() {
+    let patch = TileSpec {
+        center_xy_m: [-0.22, 0.22],
+        size_xy_m: [0.22, 0.3],
+        center_height_m: 0.01,
+        inclination_rad: 0.0,
+        direction_rad: 0.0,
+        mu: 0.3,
+    };
+    let (events, _) = first_step_on(LandingPress::All, patch);
+    let pressed: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Pressed {
+                leg: Leg::LeftHind,
+                displacement_m,
+                threshold_m,
+                ..
+            } => Some((*displacement_m, *threshold_m)),
+            _ => None,
+        })
+        .collect();
+    println!("presses of LH on the flat patch: {pressed:?}");
+    let &(d, thr) = pressed.first().expect("the landing was not pressed");
+    assert!(d > thr, "displacement {d} m within the threshold {thr} m");
+    assert!(
+        events.iter().any(|e| matches!(e,
+            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
+                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))),
+        "no SlidUnderLoad rejection: {events:?}"
+    );
+}
+
+/// The same flat patch with a cone its grip honours (fixed cone mu 0.9 on mu 0.9): the
+/// press's tangential part does not slide the foot, and it stands.
+#[test]
+fn a_flat_foothold_that_holds_its_cone_passes_the_press() {
+    let patch = TileSpec {
+        center_xy_m: [-0.22, 0.22],
+        size_xy_m: [0.22, 0.3],
+        center_height_m: 0.01,
+        inclination_rad: 0.0,
+        direction_rad: 0.0,
+        mu: 0.9,
+    };
+    let (events, slip) = first_step_on(LandingPress::All, patch);
+    let pressed: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Pressed {
+                leg: Leg::LeftHind,
+                displacement_m,
+                threshold_m,
+                ..
+            } => Some((*displacement_m, *threshold_m)),
+            _ => None,
+        })
+        .collect();
+    println!("presses of LH on the grippy patch: {pressed:?}, stance slip {slip} m");
+    let &(d, thr) = pressed.first().expect("the landing was not pressed");
+    assert!(d <= thr, "displacement {d} m beyond the threshold {thr} m");
+    assert!(
+        events.iter().any(|e| matches!(
+            e,
+            Event::StepDone {
+                leg: Leg::LeftHind,
+                ..
+            }
+        )),
+        "LH did not stand: {events:?}"
+    );
+    assert!(slip <= 1e-3, "LH slid {slip} m in stance");
 }

@@ -493,6 +493,12 @@ impl KnownSearch {
     }
 }
 
+/// The landing press's tangential load as a fraction of the foothold's shrunk cone
+/// coefficient: the stance controller commands up to its narrowed cone there (measured
+/// `friction_use_commanded` up to 0.9 in the walks), so a foot that slides under 0.8 of
+/// it would slide in stance too.
+pub const PRESS_CONE_FRACTION: f64 = 0.8;
+
 /// The haptic crawl: stepped once per control tick with one [`RobotState`], it returns
 /// the joint torques and the events of the tick.
 #[derive(Debug)]
@@ -1495,10 +1501,11 @@ impl HapticCrawl {
     }
 
     /// Starts the press test of `leg`'s foot landed at `p` (centre, world, m) on an
-    /// explored foothold. The foot pushes the way the stance will load it, down, tilted
-    /// toward the foothold's normal as far as needed to stay inside 0.8 of its shrunk cone
-    /// (a force the stance controller may command there): a foot on an edge whose touches
-    /// fit a tilted plane slides off under it. The normal part is what the stance can take
+    /// explored foothold. The foot pushes into the foothold with a tangential part of
+    /// [`PRESS_CONE_FRACTION`] of its shrunk cone (a force the stance controller may
+    /// command there), downhill on a tilted foothold and outward on a flat one: a foot on
+    /// an edge whose touches fit a tilted plane, or on ground slipperier than its
+    /// estimate (slides that straddled a tile boundary), slides off under it. The normal part is what the stance can take
     /// without the foot (the probe's cap with that tangential part) up to a third of the
     /// weight, the share a foot takes at most in the four-foot stance the landing begins.
     /// A stance that leaves the press less than the touch threshold's force stands the
@@ -1513,10 +1520,21 @@ impl HapticCrawl {
         // capped inside the cone.
         let down_t = -Vector3::z() + n * n.z;
         let tilt_tan = down_t.norm() / n.z.max(1e-9);
-        let dir = Unit::try_new(down_t, 1e-9).unwrap_or_else(|| {
-            Unit::new_normalize(surface_frame(normal).matrix().column(0).into_owned())
-        });
-        let ratio = tilt_tan.min(0.8 * cone.shrunk_mu().unwrap_or(0.0)).max(0.0);
+        // The tangential part: 0.8 of the shrunk cone, a load the stance controller may
+        // command there, so that a foot on ground slipperier than estimated slides now
+        // rather than in stance. Downhill where the foothold is tilted by at least half
+        // that ratio (the way gravity loads it), else outward from the centre of mass
+        // (the way a splayed stance loads its feet).
+        let ratio = (PRESS_CONE_FRACTION * cone.shrunk_mu().unwrap_or(0.0)).max(0.0);
+        let out = p - self.data.com();
+        let out_t = out - n * n.dot(&out);
+        let fallback =
+            || Unit::new_normalize(surface_frame(normal).matrix().column(0).into_owned());
+        let dir = if tilt_tan >= 0.5 * ratio {
+            Unit::try_new(down_t, 1e-9).unwrap_or_else(fallback)
+        } else {
+            Unit::try_new(out_t, 1e-9).unwrap_or_else(fallback)
+        };
         let request = PressRequest {
             p_W: *p,
             normal_W: *normal,

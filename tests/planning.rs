@@ -194,11 +194,19 @@ fn plugin_accepts_a_good_foothold_and_reuses_it() {
     let cone = *d.cone().expect("accepted");
     assert_eq!(d, Decision::Accepted(cone));
     assert_eq!(cone.mu(), 0.6);
-    // Another foot planned 2 cm away reuses it; 10 cm away does not.
+    // Another foot planned within the reuse radius reuses it; just beyond it, or 10 cm
+    // away, does not.
+    let r = p.settings().reuse_radius_m;
     let mut near = step;
-    near.foothold_W.x += 0.02;
+    near.foothold_W.x += 0.8 * r;
     assert_eq!(
         p.recall(&near, &stance(0.7)).unwrap(),
+        Some(Decision::Reused(cone))
+    );
+    let mut beyond = step;
+    beyond.foothold_W.x += 1.2 * r;
+    assert_ne!(
+        p.recall(&beyond, &stance(0.7)).unwrap(),
         Some(Decision::Reused(cone))
     );
     let mut far = step;

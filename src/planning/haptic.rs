@@ -42,7 +42,13 @@ pub struct HapticPluginSettings {
     /// at twice it).
     pub max_retries: u32,
     /// A planned foothold this close (horizontally) to an explored one reuses its
-    /// estimate, m. Default 0.03.
+    /// estimate, m. Default 0.015: the explorer's slide return distance
+    /// ([`crate::estimation::SlideSettings::return_distance_m`]), the radius around the
+    /// centre touch within which the slides measured the friction; beyond it the estimate
+    /// would be carried onto ground no slide touched (measured: with 0.03 the compact
+    /// robot, default field seed 4 at 35f0bed, reused an estimate of 0.411 from a tile of
+    /// mu* 0.394 on the neighbouring tile of mu* 0.306, 3 cm away; the foot slid 54 mm and
+    /// the robot fell).
     pub reuse_radius_m: f64,
     /// A foothold whose normal's angle-error bound exceeds this is too uncertain, rad.
     /// Default 0.1.
@@ -72,7 +78,7 @@ impl Default for HapticPluginSettings {
     fn default() -> Self {
         Self {
             max_retries: 10,
-            reuse_radius_m: 0.03,
+            reuse_radius_m: 0.015,
             max_angle_error_rad: 0.1,
             min_mu_confidence: 0.8,
             lateral_force_fraction: 0.1,

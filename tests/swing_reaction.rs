@@ -7,7 +7,7 @@
 #![allow(non_snake_case)]
 
 use haptic_foothold::locomotion::RobotFile;
-use haptic_foothold::wbc::{Leg, RobotModel};
+use haptic_foothold::wbc::{Leg, RobotData, RobotModel};
 use nalgebra::{SVector, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -22,12 +22,17 @@ fn robots() -> Vec<RobotModel> {
         .collect()
 }
 
-fn com_times_mass(model: &RobotModel, q: &SVector<f64, 12>) -> Vector3<f64> {
+/// The kinematics at joint angles `q` with the base at the origin, level.
+fn at_origin(model: &RobotModel, q: &SVector<f64, 12>) -> RobotData {
     let mut data = model.make_data();
     model
         .update(&mut data, &Vector3::zeros(), &UnitQuaternion::identity(), q)
         .unwrap();
-    *data.com() * model.total_mass()
+    data
+}
+
+fn com_times_mass(model: &RobotModel, q: &SVector<f64, 12>) -> Vector3<f64> {
+    *at_origin(model, q).com() * model.total_mass()
 }
 
 #[test]
@@ -60,15 +65,7 @@ fn leg_momentum_matches_the_com_derivative_the_mass_matrix_and_the_hip_momentum(
                 assert!((M - m.mass_matrix).norm() < 1e-12 * (1.0 + M.norm()));
                 // Angular: about the hip joint's origin, along its axis, the leg's angular
                 // momentum is the hip's generalised momentum.
-                let mut data = model.make_data();
-                model
-                    .update(
-                        &mut data,
-                        &Vector3::zeros(),
-                        &UnitQuaternion::identity(),
-                        &q,
-                    )
-                    .unwrap();
+                let data = at_origin(&model, &q);
                 let X0 = data.joint_pose(leg, 0).unwrap();
                 let o0 = X0.translation.vector;
                 let a0 = X0.rotation * model.leg(leg).joints[0].axis_J.into_inner();

@@ -560,15 +560,7 @@ impl SimWorld {
     /// # Errors
     /// [`SimError::Diverged`] if the physics state became non-finite.
     pub fn step_physics(&mut self) -> Result<()> {
-        self.robot
-            .apply_joint_torques(&self.tau, &mut self.physics.bodies);
-        self.physics.step();
-        self.steps += 1;
-        if !self.physics.quarantine().is_empty() {
-            return Err(SimError::Diverged {
-                time_s: self.time(),
-            });
-        }
+        self.step_rapier()?;
         self.refresh_truth()?;
         self.monitor();
         Ok(())
@@ -622,18 +614,24 @@ impl SimWorld {
             self.tau = SVector::from_fn(|i, _| {
                 (kp * (q_hold[i] - st.q[i]) - kd * st.qd[i]).clamp(-lim[i], lim[i])
             });
-            self.robot
-                .apply_joint_torques(&self.tau, &mut self.physics.bodies);
-            self.physics.step();
-            self.steps += 1;
-            if !self.physics.quarantine().is_empty() {
-                return Err(SimError::Diverged {
-                    time_s: self.time(),
-                });
-            }
+            self.step_rapier()?;
         }
         self.ticks = (self.time() / self.settings.physics.control_period_s).round() as u64;
         self.refresh_truth()
+    }
+
+    /// One rapier step with the torques in effect, and nothing else.
+    fn step_rapier(&mut self) -> Result<()> {
+        self.robot
+            .apply_joint_torques(&self.tau, &mut self.physics.bodies);
+        self.physics.step();
+        self.steps += 1;
+        if !self.physics.quarantine().is_empty() {
+            return Err(SimError::Diverged {
+                time_s: self.time(),
+            });
+        }
+        Ok(())
     }
 
     /// Ground truth after the last step: the exact state and the feet's contact forces.

@@ -133,6 +133,16 @@ pub struct LegMomentum {
     pub angular: Matrix3<f64>,
 }
 
+/// One massive body of a leg at given joint angles, base frame
+/// (`RobotModel::for_each_leg_body`).
+struct LegBody {
+    mass: f64,
+    c: Vector3<f64>,
+    I: Matrix3<f64>,
+    Jv: Matrix3<f64>,
+    Jw: Matrix3<f64>,
+}
+
 /// One revolute joint of a leg.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointModel {
@@ -734,15 +744,28 @@ impl RobotModel {
     /// base frame: see [`LegMomentum`]. They depend on the leg's own angles only.
     /// Allocates nothing.
     pub fn leg_momentum(&self, leg: Leg, q_leg: &Vector3<f64>) -> LegMomentum {
-        let lm = &self.legs[leg.index()];
-        let mut X = Isometry3::identity();
-        let mut axes = [Vector3::zeros(); 3];
-        let mut origins = [Vector3::zeros(); 3];
         let mut out = LegMomentum {
             mass_matrix: Matrix3::zeros(),
             linear: Matrix3::zeros(),
             angular: Matrix3::zeros(),
         };
+        self.for_each_leg_body(leg, q_leg, |b| {
+            out.mass_matrix += b.Jv.transpose() * b.Jv * b.mass + b.Jw.transpose() * b.I * b.Jw;
+            let mJv = b.Jv * b.mass;
+            out.linear += mJv;
+            out.angular += b.c.cross_matrix() * mJv + b.I * b.Jw;
+        });
+        out
+    }
+
+    /// Calls `f` with each massive body of `leg` at joint angles `q_leg`: its mass, its
+    /// centre of mass `c` and inertia `I` about it, and its COM Jacobians `Jv`, `Jω` (all
+    /// in the base frame).
+    fn for_each_leg_body(&self, leg: Leg, q_leg: &Vector3<f64>, mut f: impl FnMut(&LegBody)) {
+        let lm = &self.legs[leg.index()];
+        let mut X = Isometry3::identity();
+        let mut axes = [Vector3::zeros(); 3];
+        let mut origins = [Vector3::zeros(); 3];
         for k in 0..3 {
             let jm = &lm.joints[k];
             let rot = UnitQuaternion::from_axis_angle(&jm.axis_J, q_leg[k]);
@@ -762,12 +785,14 @@ impl RobotModel {
                 Jv.set_column(j, &axes[j].cross(&(c - origins[j])));
                 Jw.set_column(j, &axes[j]);
             }
-            out.mass_matrix += Jv.transpose() * Jv * body.mass + Jw.transpose() * I * Jw;
-            let mJv = Jv * body.mass;
-            out.linear += mJv;
-            out.angular += c.cross_matrix() * mJv + I * Jw;
+            f(&LegBody {
+                mass: body.mass,
+                c,
+                I,
+                Jv,
+                Jw,
+            });
         }
-        out
     }
 
     /// Kinetic energy (J), generalised momentum `∂T/∂q̇` (N·m·s) and mass matrix of `leg`'s
@@ -781,38 +806,16 @@ impl RobotModel {
         v_B: &Vector3<f64>,
         w_B: &Vector3<f64>,
     ) -> (f64, Vector3<f64>, Matrix3<f64>) {
-        let lm = &self.legs[leg.index()];
-        let mut X = Isometry3::identity();
-        let mut axes = [Vector3::zeros(); 3];
-        let mut origins = [Vector3::zeros(); 3];
         let mut M = Matrix3::zeros();
         let mut p = Vector3::zeros();
         let mut T = 0.0;
-        for k in 0..3 {
-            let jm = &lm.joints[k];
-            let rot = UnitQuaternion::from_axis_angle(&jm.axis_J, q_leg[k]);
-            X = X * jm.X_PJ * Isometry3::from_parts(Translation3::identity(), rot);
-            axes[k] = X.rotation * jm.axis_J.into_inner();
-            origins[k] = X.translation.vector;
-            let body = &lm.bodies[k];
-            if body.mass <= 0.0 {
-                continue;
-            }
-            let c = (X * nalgebra::Point3::from(body.p_BCom)).coords;
-            let R = X.rotation.to_rotation_matrix();
-            let I = R.matrix() * body.I_Com * R.matrix().transpose();
-            let mut Jv = Matrix3::zeros();
-            let mut Jw = Matrix3::zeros();
-            for j in 0..=k {
-                Jv.set_column(j, &axes[j].cross(&(c - origins[j])));
-                Jw.set_column(j, &axes[j]);
-            }
-            M += Jv.transpose() * Jv * body.mass + Jw.transpose() * I * Jw;
-            let v = v_B + w_B.cross(&c) + Jv * qd_leg;
-            let w = w_B + Jw * qd_leg;
-            p += Jv.transpose() * v * body.mass + Jw.transpose() * (I * w);
-            T += 0.5 * body.mass * v.norm_squared() + 0.5 * w.dot(&(I * w));
-        }
+        self.for_each_leg_body(leg, q_leg, |b| {
+            M += b.Jv.transpose() * b.Jv * b.mass + b.Jw.transpose() * b.I * b.Jw;
+            let v = v_B + w_B.cross(&b.c) + b.Jv * qd_leg;
+            let w = w_B + b.Jw * qd_leg;
+            p += b.Jv.transpose() * v * b.mass + b.Jw.transpose() * (b.I * w);
+            T += 0.5 * b.mass * v.norm_squared() + 0.5 * w.dot(&(b.I * w));
+        });
         (T, p, M)
     }
 

@@ -175,21 +175,21 @@ fn without_the_press_the_foot_stands_and_slides() {
     assert!(slip > 1e-3, "LH slid only {slip} m in stance");
 }
 
-/// A flat patch slipperier than the cone says (fixed cone mu 0.9 on mu 0.3, a raised block
-/// 1 cm high): a vertical press could not tell, the press's tangential part (0.8 of the
-/// shrunk cone, outward) slides the foot and the foothold is rejected.
-#[test]
-fn a_flat_foothold_slipperier_than_its_cone_is_rejected_by_the_press() {
-    let patch = TileSpec {
+/// A flat patch of `mu` raised 1 cm where LH lands first.
+fn flat_patch(mu: f64) -> TileSpec {
+    TileSpec {
         center_xy_m: [-0.22, 0.22],
         size_xy_m: [0.22, 0.3],
         center_height_m: 0.01,
         inclination_rad: 0.0,
         direction_rad: 0.0,
-        mu: 0.3,
-    };
-    let (events, _) = first_step_on(LandingPress::All, patch);
-    let pressed: Vec<_> = events
+        mu,
+    }
+}
+
+/// LH's presses among `events`: (displacement, threshold), m.
+fn lh_presses(events: &[Event]) -> Vec<(f64, f64)> {
+    events
         .iter()
         .filter_map(|e| match e {
             Event::Pressed {
@@ -200,7 +200,16 @@ fn a_flat_foothold_slipperier_than_its_cone_is_rejected_by_the_press() {
             } => Some((*displacement_m, *threshold_m)),
             _ => None,
         })
-        .collect();
+        .collect()
+}
+
+/// A flat patch slipperier than the cone says (fixed cone mu 0.9 on mu 0.3, a raised block
+/// 1 cm high): a vertical press could not tell, the press's tangential part (0.8 of the
+/// shrunk cone, outward) slides the foot and the foothold is rejected.
+#[test]
+fn a_flat_foothold_slipperier_than_its_cone_is_rejected_by_the_press() {
+    let (events, _) = first_step_on(LandingPress::All, flat_patch(0.3));
+    let pressed = lh_presses(&events);
     println!("presses of LH on the flat patch: {pressed:?}");
     let &(d, thr) = pressed.first().expect("the landing was not pressed");
     assert!(d > thr, "displacement {d} m within the threshold {thr} m");
@@ -216,27 +225,8 @@ fn a_flat_foothold_slipperier_than_its_cone_is_rejected_by_the_press() {
 /// press's tangential part does not slide the foot, and it stands.
 #[test]
 fn a_flat_foothold_that_holds_its_cone_passes_the_press() {
-    let patch = TileSpec {
-        center_xy_m: [-0.22, 0.22],
-        size_xy_m: [0.22, 0.3],
-        center_height_m: 0.01,
-        inclination_rad: 0.0,
-        direction_rad: 0.0,
-        mu: 0.9,
-    };
-    let (events, slip) = first_step_on(LandingPress::All, patch);
-    let pressed: Vec<_> = events
-        .iter()
-        .filter_map(|e| match e {
-            Event::Pressed {
-                leg: Leg::LeftHind,
-                displacement_m,
-                threshold_m,
-                ..
-            } => Some((*displacement_m, *threshold_m)),
-            _ => None,
-        })
-        .collect();
+    let (events, slip) = first_step_on(LandingPress::All, flat_patch(0.9));
+    let pressed = lh_presses(&events);
     println!("presses of LH on the grippy patch: {pressed:?}, stance slip {slip} m");
     let &(d, thr) = pressed.first().expect("the landing was not pressed");
     assert!(d <= thr, "displacement {d} m beyond the threshold {thr} m");

@@ -2,7 +2,9 @@
 //! swing-reaction feed-forward uses, against independent quantities of the same model:
 //! the linear matrix is the derivative of the leg's mass-weighted centre of mass, the
 //! mass matrix is `leg_mass_matrix`, and the angular momentum about the hip axis is the
-//! hip's generalised momentum `(M q̇)₀`. On both robots in `assets/` and every leg.
+//! hip's generalised momentum `(M q̇)₀`. On both robots in `assets/` and every leg. With
+//! feature `sim`: the compact robot's hind leg swung on three feet rocks the trunk a tenth
+//! as much with the feed-forward as without.
 
 #![allow(non_snake_case)]
 
@@ -89,6 +91,7 @@ fn leg_momentum_matches_the_com_derivative_the_mass_matrix_and_the_hip_momentum(
     }
 }
 
+#[cfg(feature = "sim")]
 /// A hind leg of the compact robot swung back and forth in the air at the gait's stride and
 /// swing speed while the other three stand (flat start area of a walk's world, trunk
 /// shifted over the stance triangle first). Returns the largest trunk angular rate, rad/s,
@@ -160,6 +163,7 @@ fn rocking(feedforward: bool) -> (f64, f64) {
     (max_w, min_fn)
 }
 
+#[cfg(feature = "sim")]
 #[test]
 fn the_swing_reaction_feedforward_keeps_the_trunk_still_and_the_stance_loaded() {
     let (w_off, fn_off) = rocking(false);

@@ -182,10 +182,8 @@ fn overhead(c: &mut Criterion) {
     let median = |id: &str| -> Option<f64> {
         let p = format!("target/criterion/sim_overhead/{id}/new/estimates.json");
         let text = std::fs::read_to_string(p).ok()?;
-        let at = text.find("\"median\"")?;
-        let rest = &text[at..];
-        let k = rest.find("\"point_estimate\":")? + "\"point_estimate\":".len();
-        rest[k..].split([',', '}']).next()?.trim().parse().ok()
+        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+        v["median"]["point_estimate"].as_f64()
     };
     if let (Some(w), Some(b)) = (median("walk_driver"), median("bare_physics")) {
         println!(

@@ -1505,8 +1505,8 @@ impl HapticCrawl {
     /// [`PRESS_CONE_FRACTION`] of its shrunk cone (a force the stance controller may
     /// command there), downhill on a tilted foothold and outward on a flat one: a foot on
     /// an edge whose touches fit a tilted plane, or on ground slipperier than its
-    /// estimate (slides that straddled a tile boundary), slides off under it. The normal part is what the stance can take
-    /// without the foot (the probe's cap with that tangential part) up to a third of the
+    /// estimate (slides that straddled a tile boundary), slides off under it. The normal
+    /// part is what the stance can take without the foot (the probe's cap with that tangential part) up to a third of the
     /// weight, the share a foot takes at most in the four-foot stance the landing begins.
     /// A stance that leaves the press less than the touch threshold's force stands the
     /// foot without the test.
@@ -1515,9 +1515,8 @@ impl HapticCrawl {
         let normal = cone.normal();
         let n = normal.into_inner();
         let weight = self.controller.model().total_mass() * crate::wbc::model::STANDARD_GRAVITY;
-        // The ground's reaction on the foot: up, `s (n - ratio t)` with `t` the downhill
-        // tangent (the tangential part of -z) and `ratio = tan` of the normal's tilt,
-        // capped inside the cone.
+        // The ground's reaction on the foot is `s (n - ratio d)`: `d` the push's direction
+        // along the surface, `down_t` the downhill tangent (the tangential part of -z).
         let down_t = -Vector3::z() + n * n.z;
         let tilt_tan = down_t.norm() / n.z.max(1e-9);
         // The tangential part: 0.8 of the shrunk cone, a load the stance controller may

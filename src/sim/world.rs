@@ -576,7 +576,8 @@ impl SimWorld {
     ///
     /// # Errors
     /// [`SimError::NonFinite`] for non-finite inputs and [`SimError::OutOfRange`] for a
-    /// negative gain or duration (nothing stepped), [`SimError::Diverged`] if the physics state became non-finite.
+    /// negative gain or duration (nothing stepped), [`SimError::Diverged`] if the physics
+    /// state became non-finite.
     pub fn step_bare_joint_pd(
         &mut self,
         q_hold: &SVector<f64, 12>,
@@ -584,23 +585,10 @@ impl SimWorld {
         kd: f64,
         seconds: f64,
     ) -> Result<()> {
-        finite_all(
-            "bare joint-PD hold",
-            q_hold.iter().chain([kp, kd, seconds].iter()),
-        )?;
-        for (what, value) in [
-            ("bare joint-PD kp", kp),
-            ("bare joint-PD kd", kd),
-            ("bare joint-PD seconds", seconds),
-        ] {
-            if value < 0.0 {
-                return Err(SimError::OutOfRange {
-                    what,
-                    value,
-                    allowed: ">= 0",
-                });
-            }
-        }
+        finite_all("bare joint-PD hold angles", q_hold.iter())?;
+        in_range("bare joint-PD kp", kp, 0.0, f64::MAX, ">= 0")?;
+        in_range("bare joint-PD kd", kd, 0.0, f64::MAX, ">= 0")?;
+        in_range("bare joint-PD seconds", seconds, 0.0, f64::MAX, ">= 0")?;
         let end = self.time() + seconds;
         let dt = self.settings.physics.dt_s;
         let lim = *self.robot.effort_limits();

@@ -351,8 +351,6 @@ impl Controller {
         &self.tau_max
     }
 
-    /// The desired wrench about the COM from the trunk PD (gravity included), world,
-    /// `[N; N·m]`, for the state and target given, using the COM in `self.data()`.
     /// The momentum rate of `leg`'s bodies (world; force, then moment about the robot's
     /// centre of mass) under joint torques `tau_F` beyond gravity compensation, base held
     /// still: see [`ControllerSettings::swing_reaction_feedforward`]. Zero if the leg's
@@ -378,6 +376,8 @@ impl Controller {
         w
     }
 
+    /// The desired wrench about the COM from the trunk PD (gravity included), world,
+    /// `[N; N·m]`, for the state and target given, using the COM in `self.data()`.
     fn trunk_wrench(&self, state: &RobotState, t: &TrunkTarget) -> Vector6<f64> {
         let s = &self.settings;
         let input = state;
@@ -473,7 +473,7 @@ impl Controller {
             f_W: Vector3::zeros(),
         }; 4];
         let mut n_ext = 0;
-        let mut swing_saturated = [false; 12];
+        let mut saturated = [false; 12];
         for leg in Leg::ALL {
             let i = leg.index();
             let p_WF = *self.data.foot_position(leg);
@@ -514,13 +514,11 @@ impl Controller {
                     }
                     // The swing leg's torques are clipped here, so that its reaction below
                     // is that of the torques it gets.
-                    for k in 0..3 {
-                        let lim = self.tau_max[3 * i + k];
-                        if tau_leg[k].abs() > lim {
-                            swing_saturated[3 * i + k] = true;
-                            tau_leg[k] = tau_leg[k].clamp(-lim, lim);
-                        }
-                    }
+                    clip_torques(
+                        tau_leg.as_mut_slice(),
+                        &self.tau_max.as_slice()[3 * i..3 * i + 3],
+                        &mut saturated[3 * i..3 * i + 3],
+                    );
                     tau.fixed_rows_mut::<3>(3 * i).copy_from(&tau_leg);
                     if self.settings.swing_reaction_feedforward && sc.is_free_swing() {
                         let tau_F = tau_leg - self.data.gravity_torques(leg);
@@ -589,14 +587,7 @@ impl Controller {
                 }
             }
         }
-        let mut saturated = swing_saturated;
-        for j in 0..12 {
-            let lim = self.tau_max[j];
-            if tau[j] > lim || tau[j] < -lim {
-                saturated[j] = true;
-                tau[j] = tau[j].clamp(-lim, lim);
-            }
-        }
+        clip_torques(tau.as_mut_slice(), self.tau_max.as_slice(), &mut saturated);
         self.last_good = Some(tau);
         let out = &mut self.output;
         out.tau = tau;
@@ -607,5 +598,16 @@ impl Controller {
         out.held_last_command = false;
         out.fault = None;
         Ok(&self.output)
+    }
+}
+
+/// Clips each torque of `tau` to `±lim` (N·m) and marks the clipped ones in `saturated`
+/// (marks already set stay set).
+fn clip_torques(tau: &mut [f64], lim: &[f64], saturated: &mut [bool]) {
+    for ((t, &l), s) in tau.iter_mut().zip(lim).zip(saturated.iter_mut()) {
+        if *t > l || *t < -l {
+            *s = true;
+            *t = t.clamp(-l, l);
+        }
     }
 }

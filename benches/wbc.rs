@@ -139,6 +139,28 @@ fn bench_socp(c: &mut Criterion) {
     for (name, s, feet) in cases {
         let probs = problems(feet, 64);
         let mut solver = StanceForceSolver::new(s).unwrap();
+        // What the timed loop does: clarabel iterations per solve (0 for an answer
+        // without a solve) and how many problems end with an active cone or bound.
+        let (mut iters, mut solved, mut answered) = (0u32, 0usize, 0usize);
+        for (inst, w) in &probs {
+            let pb = StanceProblem {
+                contacts: inst.contacts,
+                p_WCom: inst.p_WCom,
+                wrench_des: *w,
+                external: &[],
+                tracking: Tracking::LeastSquares,
+            };
+            if let Ok(f) = solver.solve(&pb) {
+                answered += 1;
+                iters += f.iterations;
+                solved += usize::from(f.iterations > 0);
+            }
+        }
+        println!(
+            "{name}: {answered}/{} answered, {solved} with a solve, {:.2} iterations per problem",
+            probs.len(),
+            iters as f64 / probs.len() as f64
+        );
         let mut k = 0;
         group.bench_function(name, |b| {
             b.iter(|| {

@@ -1563,7 +1563,7 @@ mod tests {
                 ..Default::default()
             };
             let mut solver = StanceForceSolver::new(settings.clone()).unwrap();
-            let swing = (case % 3 == 0).then(|| case % 4);
+            let swing = (case % 3 == 0).then_some(case % 4);
             let nominal = [(0.3, 0.2), (0.3, -0.2), (-0.3, 0.2), (-0.3, -0.2)];
             let contacts: [Option<StanceContact>; 4] = std::array::from_fn(|i| {
                 let (tilt, az, mu) = (

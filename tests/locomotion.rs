@@ -305,7 +305,9 @@ fn bad_measurements_are_refused_by_field_and_change_nothing() {
 /// within those of the SOCPs the tick solved.
 #[test]
 fn a_tick_allocates_nothing_of_its_own() {
-    // What one clarabel solve allocates, measured on a bare stance solve.
+    // What one clarabel solve allocates, measured on a bare stance solve whose cones are
+    // active (a sideways force beyond what mu 0.7 holds: a wrench inside every cone is
+    // answered without a solve).
     let model = RobotModel::quadruped().unwrap();
     let mut solver = StanceForceSolver::new(StanceForceSettings::default()).unwrap();
     let cone = FrictionCone::new(Vector3::z(), 0.7, 0.0).unwrap();
@@ -322,11 +324,18 @@ fn a_tick_allocates_nothing_of_its_own() {
     let problem = StanceProblem {
         contacts,
         p_WCom: Vector3::new(0.0, 0.0, 0.45),
-        wrench_des: Vector6::new(0.0, 0.0, model.total_mass() * 9.81, 0.0, 0.0, 0.0),
+        wrench_des: Vector6::new(
+            0.8 * model.total_mass() * 9.81,
+            0.0,
+            model.total_mass() * 9.81,
+            0.0,
+            0.0,
+            0.0,
+        ),
         external: &[],
         tracking: Tracking::LeastSquares,
     };
-    solver.solve(&problem).unwrap();
+    assert!(solver.solve(&problem).unwrap().iterations > 0);
     COUNTING.with(|c| c.set(true));
     let before = ALLOCS.load(Ordering::SeqCst);
     solver.solve(&problem).unwrap();

@@ -17,11 +17,12 @@
 //!   likelihood's model), a *false slip* a slide that did not move (true displacement under
 //!   0.2 mm) read as slipped; *creep* counts slides within their creep fraction of `mu*`;
 //! - **friction:** the estimate against `mu*`: conservative fraction, `|mu − mu*|`;
-//! - **the slide likelihood fit:** the ratio error, force error and misdetection rate
-//!   that explain the slides' outcomes best (maximum likelihood over a grid, with 95 %
-//!   profile intervals), per robot and noise and pooled: where the defaults of
-//!   `BisectionFriction::ratio_sigma`, `misdetection` and `SlideSettings::force_sigma_n`
-//!   come from.
+//! - **the slide likelihood fit:** the ratio error, force error, false-slip and
+//!   false-stick rates that explain the slides' outcomes best (maximum likelihood over a
+//!   grid, with 95 % profile intervals), per robot and noise and pooled: where the
+//!   defaults of `BisectionFriction::ratio_sigma`, `misdetection`, `false_stick` and
+//!   `SlideSettings::force_sigma_n` come from. `--refit out.json` fits again to the
+//!   trials of an earlier `--json` without simulating.
 //!
 //! `cargo run --release --example proprio_eval -- --robot assets/compact.toml --noise 1
 //! --noise 3 --json out.json`. Every trial is seeded (`--seed`).
@@ -38,7 +39,7 @@ use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 #[derive(Parser, Debug)]
 #[command(about = "Touch and slip detection against the simulator's ground truth")]
@@ -77,9 +78,17 @@ struct Args {
     /// Write every touch, slide and trial as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Fit the slide likelihood again to the trials of a JSON written by `--json` (no
+    /// simulation): for a change of the fit itself.
+    #[arg(long, conflicts_with = "json")]
+    refit: Option<PathBuf>,
+    /// Explore with the normal's tilt in each slide's likelihood
+    /// (`SlideSettings::tilt_in_likelihood`) and fit the likelihood with it.
+    #[arg(long)]
+    tilt: bool,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct TouchRecord {
     /// Signed distance of the contact's sphere surface from the true plane, m.
     offset_m: f64,
@@ -89,7 +98,7 @@ struct TouchRecord {
     delay_s: Option<f64>,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct SlideRecord {
     ratio: f64,
     mu_true: f64,
@@ -108,16 +117,18 @@ struct SlideRecord {
     tangential_force_n: f64,
     /// The slip edge's relative blur from the displacement noise.
     edge_sigma: f64,
-    /// The likelihood's extra relative error the explorer used (edge and force).
+    /// The ratio's relative error from the normal's tilt along the slide.
+    tilt_sigma: f64,
+    /// The likelihood's extra relative error the explorer used (edge, tilt and force).
     extra_sigma: f64,
     /// The creep model's final displacement at the true excess, m (0 for a stick).
     model_final_m: f64,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct TrialRecord {
     robot: String,
-    leg: &'static str,
+    leg: String,
     noise: f64,
     inclination_rad: f64,
     direction_rad: f64,
@@ -275,6 +286,7 @@ impl SimObserver for Watch {
                     normal_force_cap_n: o.normal_force_cap_n,
                     tangential_force_n: o.tangential_force_n,
                     edge_sigma: o.edge_sigma,
+                    tilt_sigma: o.tilt_sigma,
                     extra_sigma: o.extra_sigma,
                     model_final_m: explorer
                         .settings()
@@ -312,6 +324,12 @@ struct Job {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
+    if let Some(path) = &args.refit {
+        let trials: Vec<TrialRecord> = serde_json::from_str(&std::fs::read_to_string(path)?)?;
+        println!("{} trials from {}", trials.len(), path.display());
+        fit_likelihood(&trials, args.tilt);
+        return Ok(());
+    }
     if args.trials == 0 {
         return Err("--trials must be at least 1".into());
     }
@@ -324,10 +342,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for p in &paths {
         let file = RobotFile::load(p)?;
         let model = file.model()?;
-        let base = TrialSettings {
+        let mut base = TrialSettings {
             robot_gait: Some(file.gait.clone()),
             ..Default::default()
         };
+        base.explorer.slide.tilt_in_likelihood = args.tilt;
         robots.push((p.display().to_string(), model, base));
     }
     let noises = if args.noise.is_empty() {
@@ -457,7 +476,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             Ok(TrialRecord {
                 robot: name.clone(),
-                leg: job.leg.short_name(),
+                leg: job.leg.short_name().to_string(),
                 noise: job.noise,
                 inclination_rad: site.inclination_rad,
                 direction_rad: site.direction_rad,
@@ -510,7 +529,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     summarise(&trials);
-    fit_likelihood(&trials);
+    fit_likelihood(&trials, args.tilt);
     if let Some(path) = &args.json {
         std::fs::write(path, serde_json::to_string_pretty(&trials)?)?;
         println!("wrote {}", path.display());
@@ -539,9 +558,9 @@ fn summarise(trials: &[TrialRecord]) {
         "|mu-mu*|",
         "sigma_p"
     );
-    let mut keys: Vec<(String, &str, u64)> = trials
+    let mut keys: Vec<(String, String, u64)> = trials
         .iter()
-        .map(|t| (t.robot.clone(), t.leg, (t.noise * 1000.0) as u64))
+        .map(|t| (t.robot.clone(), t.leg.clone(), (t.noise * 1000.0) as u64))
         .collect();
     keys.dedup();
     keys.sort();
@@ -611,23 +630,25 @@ fn summarise(trials: &[TrialRecord]) {
 
 /// The slide likelihood's free parameters fitted to the slides by maximum likelihood.
 ///
-/// Each slide at ratio `r` on `mu*` with its own creep fraction `c`, edge blur `e` and
-/// largest tangential force `F` sticks with probability
-/// `p + (1 − 2p) Φ(((1 + c) mu*/r − 1) / σ)`, `σ² = σ_r² + e² + (σ_f / F)²`: the model
-/// the explorer gives Bisection. The fit is a grid search over the relative ratio error
-/// `σ_r` (`BisectionFriction::ratio_sigma`), the force error `σ_f`
-/// (`SlideSettings::force_sigma_n`, N, on the crate's robot's scale: `F` is divided by
-/// the robot's force scale, which the explorer applied to `force_sigma_n`) and the
-/// misdetection rate `p` (`BisectionFriction::misdetection`). Printed with the profile
-/// bounds where the log-likelihood has dropped by 1.92 (a 95 % interval) for each group
-/// (robot and noise) and all together.
-fn fit_likelihood(trials: &[TrialRecord]) {
+/// Each slide at ratio `r` on `mu*` with its own creep fraction `c`, edge blur `e`, tilt
+/// error `t` (`SlideOutcome::tilt_sigma`, with `--tilt`; else 0) and largest tangential
+/// force `F` sticks with
+/// probability `q + (1 − p − q) Φ(((1 + c) mu*/r − 1) / σ)`,
+/// `σ² = σ_r² + e² + t² + (σ_f / F)²`: the model the explorer gives Bisection. The fit is a
+/// grid search over the relative ratio error `σ_r` (`BisectionFriction::ratio_sigma`), the
+/// force error `σ_f` (`SlideSettings::force_sigma_n`, N, on the crate's robot's scale: `F`
+/// is divided by the robot's force scale, which the explorer applied to `force_sigma_n`),
+/// the false-slip rate `p` (`BisectionFriction::misdetection`) and the false-stick rate `q`
+/// (`BisectionFriction::false_stick`). Printed with the profile bounds where the
+/// log-likelihood has dropped by 1.92 (a 95 % interval) for each group (robot and noise)
+/// and all together.
+fn fit_likelihood(trials: &[TrialRecord], tilt: bool) {
     let sigma_r: Vec<f64> = std::iter::once(0.0)
         .chain((0..=40).map(|k| 1e-4 * 10f64.powf(k as f64 / 16.0)))
         .collect();
-    let sigma_f: Vec<f64> = (0..=40).map(|k| 0.05 * k as f64).collect();
-    let p_mis: Vec<f64> = (0..=24)
-        .map(|k| 1e-4 * 10f64.powf(k as f64 / 8.0))
+    let sigma_f: Vec<f64> = vec![0.0, 0.1, 0.25, 0.5, 1.0, 2.0];
+    let rates: Vec<f64> = std::iter::once(0.0)
+        .chain((0..=29).map(|k| 1e-4 * 10f64.powf(k as f64 / 8.0)))
         .collect();
     let mut groups: Vec<(String, Option<(String, u64)>)> = trials
         .iter()
@@ -642,16 +663,25 @@ fn fit_likelihood(trials: &[TrialRecord]) {
     groups.sort();
     groups.dedup();
     groups.push(("all".to_string(), None));
-    let default_force_sigma = haptic_foothold::estimation::SlideSettings::default().force_sigma_n;
+    let default_force_sigma = haptic_foothold::estimation::SlideSettings::default()
+        .force_sigma_n
+        .max(1e-9);
     println!(
         "\nslide likelihood fit (MLE; [95 % profile interval]; logL at the fit and at the settings used)"
     );
     println!(
-        "{:<28} {:>6} {:>22} {:>22} {:>22} {:>9} {:>9}",
-        "group", "slides", "ratio_sigma", "force_sigma_n", "misdetection", "logL", "logL used"
+        "{:<24} {:>6} {:>22} {:>19} {:>22} {:>22} {:>8} {:>8}",
+        "group",
+        "slides",
+        "ratio_sigma",
+        "force_sigma_n",
+        "misdetection (p)",
+        "false_stick (q)",
+        "logL",
+        "used"
     );
     for (name, key) in groups {
-        // (stuck, mu*/r, c, e², F on the crate's robot's scale)
+        // (stuck, mu*/r, c, e² + t², F on the crate's robot's scale)
         let slides: Vec<(bool, f64, f64, f64, f64)> = trials
             .iter()
             .filter(|t| {
@@ -661,18 +691,27 @@ fn fit_likelihood(trials: &[TrialRecord]) {
             .flat_map(|t| {
                 t.slide_records.iter().map(move |s| {
                     // The explorer's force error was force_sigma_n × the robot's force
-                    // scale: recover the scale from the likelihood it used (extra² − e²)
-                    // and fit on the crate's robot's scale.
-                    let used_n = (s.extra_sigma * s.extra_sigma - s.edge_sigma * s.edge_sigma)
-                        .max(0.0)
-                        .sqrt()
+                    // scale: recover the scale from the likelihood it used
+                    // (extra² − e² − t²) and fit on the crate's robot's scale (with a
+                    // force error of zero in use, the scale is unknown and taken as 1).
+                    let tilt2 = if tilt {
+                        s.tilt_sigma * s.tilt_sigma
+                    } else {
+                        0.0
+                    };
+                    let fixed2 = s.edge_sigma * s.edge_sigma + tilt2;
+                    let used_n = (s.extra_sigma * s.extra_sigma - fixed2).max(0.0).sqrt()
                         * s.tangential_force_n;
-                    let scale = used_n / default_force_sigma;
+                    let scale = if used_n > 0.0 {
+                        used_n / default_force_sigma
+                    } else {
+                        1.0
+                    };
                     (
                         s.stuck,
                         s.mu_true / s.ratio,
                         s.creep_fraction,
-                        s.edge_sigma * s.edge_sigma,
+                        fixed2,
                         s.tangential_force_n / scale.max(1e-9),
                     )
                 })
@@ -682,83 +721,112 @@ fn fit_likelihood(trials: &[TrialRecord]) {
         if slides.is_empty() {
             continue;
         }
-        let log_l = |sr: f64, sf: f64, p: f64| -> f64 {
+        let log_l = |sr: f64, sf: f64, p: f64, q: f64| -> f64 {
             slides
                 .iter()
-                .map(|&(stuck, q, c, e2, f)| {
+                .map(|&(stuck, m, c, e2, f)| {
                     let sigma = (sr * sr + e2 + (sf / f) * (sf / f)).sqrt().max(1e-9);
                     let phi = 0.5
                         * statrs::function::erf::erfc(
-                            -((1.0 + c) * q - 1.0) / sigma / std::f64::consts::SQRT_2,
+                            -((1.0 + c) * m - 1.0) / sigma / std::f64::consts::SQRT_2,
                         );
-                    let p1 = p + (1.0 - 2.0 * p) * phi;
+                    let p1 = q + (1.0 - p - q) * phi;
                     let like = if stuck { p1 } else { 1.0 - p1 };
                     like.max(1e-300).ln()
                 })
                 .sum()
         };
-        let mut table = vec![f64::NEG_INFINITY; sigma_r.len() * sigma_f.len() * p_mis.len()];
-        let mut best = (f64::NEG_INFINITY, 0, 0, 0);
+        let dims = [sigma_r.len(), sigma_f.len(), rates.len(), rates.len()];
+        let index = |i: [usize; 4]| ((i[0] * dims[1] + i[1]) * dims[2] + i[2]) * dims[3] + i[3];
+        let mut table = vec![f64::NEG_INFINITY; dims.iter().product()];
+        let mut best = (f64::NEG_INFINITY, [0usize; 4]);
         for (i, &sr) in sigma_r.iter().enumerate() {
             for (j, &sf) in sigma_f.iter().enumerate() {
-                for (k, &p) in p_mis.iter().enumerate() {
-                    let l = log_l(sr, sf, p);
-                    table[(i * sigma_f.len() + j) * p_mis.len() + k] = l;
-                    if l > best.0 {
-                        best = (l, i, j, k);
+                for (k, &p) in rates.iter().enumerate() {
+                    for (l, &q) in rates.iter().enumerate() {
+                        let v = log_l(sr, sf, p, q);
+                        table[index([i, j, k, l])] = v;
+                        if v > best.0 {
+                            best = (v, [i, j, k, l]);
+                        }
                     }
                 }
             }
         }
-        let at = |i: usize, j: usize, k: usize| table[(i * sigma_f.len() + j) * p_mis.len() + k];
-        let cut = best.0 - 1.92;
-        let interval = |grid: &[f64], which: usize| -> (f64, f64) {
-            let inside: Vec<f64> = (0..grid.len())
-                .filter(|&g| {
-                    let mut m = f64::NEG_INFINITY;
-                    for i in 0..sigma_r.len() {
-                        for j in 0..sigma_f.len() {
-                            for k in 0..p_mis.len() {
-                                let idx = [i, j, k][which];
-                                if idx == g {
-                                    m = m.max(at(i, j, k));
-                                }
+        // The symmetric model (`q = p`, one misdetection rate) too: the diagonal.
+        let mut best_sym = (f64::NEG_INFINITY, [0usize; 4]);
+        for i in 0..dims[0] {
+            for j in 0..dims[1] {
+                for k in 0..dims[2] {
+                    let v = table[index([i, j, k, k])];
+                    if v > best_sym.0 {
+                        best_sym = (v, [i, j, k, k]);
+                    }
+                }
+            }
+        }
+        for (label, symmetric, best) in [("", false, best), (" (q = p)", true, best_sym)] {
+            let cut = best.0 - 1.92;
+            // Per parameter: the largest log-likelihood at each grid value over the others.
+            let mut profile: [Vec<f64>; 4] = dims.map(|d| vec![f64::NEG_INFINITY; d]);
+            for i in 0..dims[0] {
+                for j in 0..dims[1] {
+                    for k in 0..dims[2] {
+                        for l in 0..dims[3] {
+                            if symmetric && k != l {
+                                continue;
+                            }
+                            let v = table[index([i, j, k, l])];
+                            for (a, g) in [i, j, k, l].into_iter().enumerate() {
+                                profile[a][g] = profile[a][g].max(v);
                             }
                         }
                     }
-                    m >= cut
-                })
-                .map(|g| grid[g])
-                .collect();
-            (
-                inside.first().copied().unwrap_or(f64::NAN),
-                inside.last().copied().unwrap_or(f64::NAN),
-            )
-        };
-        let (r_lo, r_hi) = interval(&sigma_r, 0);
-        let (f_lo, f_hi) = interval(&sigma_f, 1);
-        let (p_lo, p_hi) = interval(&p_mis, 2);
-        let used = {
-            let b = haptic_foothold::estimation::BisectionFriction::default();
-            let s = haptic_foothold::estimation::SlideSettings::default();
-            log_l(b.ratio_sigma, s.force_sigma_n, b.misdetection)
-        };
-        println!(
-            "{:<28} {:>6} {:>7.4} [{:.4}, {:.4}] {:>7.2} [{:.2}, {:.2}] {:>7.4} [{:.4}, {:.4}] {:>9.1} {:>9.1}",
-            name,
-            slides.len(),
-            sigma_r[best.1],
-            r_lo,
-            r_hi,
-            sigma_f[best.2],
-            f_lo,
-            f_hi,
-            p_mis[best.3],
-            p_lo,
-            p_hi,
-            best.0,
-            used
-        );
+                }
+            }
+            let grids: [&[f64]; 4] = [&sigma_r, &sigma_f, &rates, &rates];
+            let interval = |a: usize| -> (f64, f64) {
+                let inside: Vec<f64> = (0..dims[a])
+                    .filter(|&g| profile[a][g] >= cut)
+                    .map(|g| grids[a][g])
+                    .collect();
+                (
+                    inside.first().copied().unwrap_or(f64::NAN),
+                    inside.last().copied().unwrap_or(f64::NAN),
+                )
+            };
+            let used = {
+                let b = haptic_foothold::estimation::BisectionFriction::default();
+                let s = haptic_foothold::estimation::SlideSettings::default();
+                log_l(
+                    b.ratio_sigma,
+                    s.force_sigma_n,
+                    b.misdetection,
+                    b.false_stick,
+                )
+            };
+            let cell = |a: usize, digits: usize| {
+                let (lo, hi) = interval(a);
+                format!(
+                    "{:.d$} [{:.d$}, {:.d$}]",
+                    grids[a][best.1[a]],
+                    lo,
+                    hi,
+                    d = digits
+                )
+            };
+            println!(
+                "{:<24} {:>6} {:>22} {:>19} {:>22} {:>22} {:>8.1} {:>8.1}",
+                format!("{name}{label}"),
+                slides.len(),
+                cell(0, 4),
+                cell(1, 2),
+                cell(2, 4),
+                cell(3, 4),
+                best.0,
+                used
+            );
+        }
     }
 }
 

@@ -112,6 +112,7 @@ fn paper_never_probes_below_its_floor() {
 fn bisection_posterior_brackets_the_truth_without_noise() {
     let s = FrictionStrategy::Bisection(BisectionFriction {
         misdetection: 0.0,
+        false_stick: 0.0,
         ..Default::default()
     });
     for mu_true in [0.15, 0.33, 0.61, 0.97, 1.05] {
@@ -194,6 +195,10 @@ fn out_of_range_strategies_are_rejected() {
         }),
         FrictionStrategy::Bisection(BisectionFriction {
             misdetection: 0.5,
+            ..Default::default()
+        }),
+        FrictionStrategy::Bisection(BisectionFriction {
+            false_stick: 0.5,
             ..Default::default()
         }),
         FrictionStrategy::Bisection(BisectionFriction {

@@ -82,6 +82,17 @@ pub struct SlideSettings {
     /// of it returned after nearly every slip and added 0.43 s to a 2.8 s exploration;
     /// a slide length returns a foot that slipped beyond its own slide.
     pub return_distance_m: f64,
+    /// Whether each slide's likelihood carries the ratio error of the normal's tilt
+    /// ([`SlideOutcome::tilt_sigma`], always measured and reported). Default false: with
+    /// it on and the likelihood refitted (`examples/proprio_eval`, 1716 slides, seed 12:
+    /// the ratio error beyond the tilt fits to 0), the friction-by-slope tables
+    /// (`paper_eval --friction-by-slope --trials 1`) took fewer slides (compact ×1 6.6
+    /// against 7.3, crate's ×1 6.7 against 7.1) but came out above `mu*` as often or more
+    /// (2, 1 and 1 estimates of 120 against 1, 1 and 0 on the crate's ×1 and ×3 and the
+    /// compact ×1 tables, by at most 0.003); with a ratio error of 0.0075 kept, none came
+    /// out above, but the mean exploration time of `tests/haptic_exploration.rs` rose to
+    /// 3.01 s against its bar of 3 s.
+    pub tilt_in_likelihood: bool,
 }
 
 impl Default for SlideSettings {
@@ -101,6 +112,7 @@ impl Default for SlideSettings {
             max_duration_factor: 4.0,
             force_sigma_n: 0.25,
             force_filter_s: 0.02,
+            tilt_in_likelihood: false,
             return_distance_m: 0.015,
         }
     }
@@ -412,10 +424,56 @@ pub struct SlideOutcome {
     /// The slip edge's relative blur from the displacement noise (the noise over the creep
     /// model's slope at the edge, relative to the ratio).
     pub edge_sigma: f64,
+    /// The ratio's relative error from the estimated normal's tilt along the slide:
+    /// a normal off by `θ` toward the slide makes the true ratio
+    /// `tan(atan(ratio) ± θ) ≈ ratio ± θ (1 + ratio²)`, so this is
+    /// `σ_θ (1 + ratio²) / ratio` with `σ_θ` the fit's standard deviation of the tilt
+    /// along the slide axis (see [`Explorer::slide_tilt_sigma_rad`]).
+    pub tilt_sigma: f64,
     /// The likelihood's extra relative ratio error of this slide, on top of
-    /// [`crate::estimation::BisectionFriction::ratio_sigma`]: `edge_sigma` and
-    /// `force_sigma_n / tangential_force_n` in quadrature, at most 1.
+    /// [`crate::estimation::BisectionFriction::ratio_sigma`]: `edge_sigma`,
+    /// `force_sigma_n / tangential_force_n` and (with
+    /// [`SlideSettings::tilt_in_likelihood`]) `tilt_sigma` in quadrature, at most 1.
     pub extra_sigma: f64,
+}
+
+/// Standard deviation of `fit`'s normal tilt along its first in-plane axis (the slide
+/// axis), rad: `√(β / (α S))`, `S = Σ ((c_k − c̄)·v1)²` over `contacts_W`: the scale of the
+/// tilt's Student-t posterior (the least-squares slope's variance is `σ² / S`) with the
+/// normal criterion's Gamma prior on the contact noise precision (shape `α0`, scale from
+/// `noise_sigma_m`): `α = α0 + (K − 3)/2`, `β = α0 σ0² + RSS / 2`.
+fn slide_tilt_sigma(
+    fit: &super::plane::PlaneFit,
+    contacts_W: &[Vector3<f64>],
+    noise_sigma_m: f64,
+    criterion: &NormalCriterion,
+) -> f64 {
+    let a0 = match criterion {
+        NormalCriterion::Calibrated(c) => c.noise_prior_shape,
+        NormalCriterion::Paper(_) => {
+            super::normal::CalibratedNormalCriterion::default().noise_prior_shape
+        }
+    };
+    let k = contacts_W.len() as f64;
+    let alpha = a0 + 0.5 * (k - 3.0);
+    let beta = a0 * noise_sigma_m * noise_sigma_m + 0.5 * fit.residual_sum_sq();
+    // The tilt's marginal posterior is a Student-t with `2α` degrees of freedom and scale
+    // `√(β / (α S))`, the posterior the normal criterion evaluates; its scale stands for
+    // the Gaussian's standard deviation.
+    let var = beta / alpha.max(1e-9);
+    let axis = fit.in_plane_axes_W[0].into_inner();
+    let s: f64 = contacts_W
+        .iter()
+        .map(|c| {
+            let d = (c - fit.centroid_W).dot(&axis);
+            d * d
+        })
+        .sum();
+    if s > 0.0 && var.is_finite() {
+        (var / s).sqrt()
+    } else {
+        0.0
+    }
 }
 
 /// Why an exploration ended without a usable estimate of the whole foothold.
@@ -694,6 +752,9 @@ pub struct Explorer {
     last_time_s: f64,
     slide_sign: f64,
     slide_axis_W: Unit<Vector3<f64>>,
+    /// Standard deviation of the fitted normal's tilt along the slide axis, rad (see
+    /// [`Explorer::slide_tilt_sigma_rad`]).
+    slide_tilt_sigma_rad: f64,
     max_normal_force_n: f64,
     last_slide: Option<SlideOutcome>,
     settle_held: bool,
@@ -743,6 +804,7 @@ impl Explorer {
             last_time_s: f64::NEG_INFINITY,
             slide_sign: 1.0,
             slide_axis_W: Vector3::x_axis(),
+            slide_tilt_sigma_rad: 0.0,
             max_normal_force_n: settings.slide.max_normal_force_n,
             last_slide: None,
             settle_held: false,
@@ -824,6 +886,16 @@ impl Explorer {
         Ok(())
     }
 
+    /// Standard deviation of the fitted normal's tilt along the slide axis, rad, from
+    /// the last fit before the slides (0 before it): the scale `√(β / (α S))` of the
+    /// tilt's Student-t posterior, with `S = Σ ((c_k − c̄)·a)²` the touches' scatter along
+    /// the slide axis `a` (m²) and `α`, `β` the normal criterion's Gamma posterior on the
+    /// contact noise precision (the measured sensor noise of a contact as its prior, the
+    /// fit's residuals as the data).
+    pub fn slide_tilt_sigma_rad(&self) -> f64 {
+        self.slide_tilt_sigma_rad
+    }
+
     /// The per-sample foot position noise, m (standard deviation per axis): the pooled
     /// scatter of the positions over the windows in which the foot stood still (the
     /// touches' debounce windows, the settling before each slide), with a prior of
@@ -838,14 +910,21 @@ impl Explorer {
     /// The plane fit's settings with the contact noise measured so far: the per-sample
     /// noise over the contact window's mean, at least the configured contact noise.
     fn plane_settings(&self) -> PlaneFitSettings {
-        let n = self.min_window.min(self.detector.window()) as f64;
         // Never below the configured contact noise: it also covers what is not sensor
         // noise (the foot's roll and scrape on a slope), which still windows do not show.
         PlaneFitSettings {
-            contact_noise_sigma_m: (self.position_noise_m() / n.sqrt())
+            contact_noise_sigma_m: self
+                .measured_contact_noise_m()
                 .max(self.settings.plane.contact_noise_sigma_m),
             ..self.settings.plane
         }
+    }
+
+    /// The sensor noise of a contact position, m: the measured per-sample noise over the
+    /// contact window's mean.
+    fn measured_contact_noise_m(&self) -> f64 {
+        let n = self.min_window.min(self.detector.window()) as f64;
+        self.position_noise_m() / n.sqrt()
     }
 
     /// The standard deviation a contact's mean is averaged down to, m: the plane fit's
@@ -906,6 +985,7 @@ impl Explorer {
         self.start_time_s = time_s;
         self.last_time_s = f64::NEG_INFINITY;
         self.slide_sign = 1.0;
+        self.slide_tilt_sigma_rad = 0.0;
         self.max_normal_force_n = self.settings.slide.max_normal_force_n;
         self.settle_held = false;
         self.last_slide = None;
@@ -1102,7 +1182,11 @@ impl Explorer {
                 1.0
             };
             let edge = eps_sigma / (1.0 - eps_c);
-            let extra_sigma = (edge * edge + force_rel * force_rel).sqrt().min(1.0);
+            let tilt = self.slide_tilt_sigma_rad * (1.0 + mu_k * mu_k) / mu_k.max(1e-6);
+            let tilt_used = if s.tilt_in_likelihood { tilt } else { 0.0 };
+            let extra_sigma = (edge * edge + force_rel * force_rel + tilt_used * tilt_used)
+                .sqrt()
+                .min(1.0);
             let likelihood = SlideLikelihood {
                 creep_fraction,
                 extra_sigma,
@@ -1121,6 +1205,7 @@ impl Explorer {
                 normal_force_cap_n: self.max_normal_force_n,
                 tangential_force_n: st.force_max_n,
                 edge_sigma: edge,
+                tilt_sigma: tilt,
                 extra_sigma,
             });
             self.report.slides = self.friction.slides();
@@ -1307,6 +1392,14 @@ impl Explorer {
                     || self.centre == CentreTouch::Made;
                 if ring_done {
                     self.slide_axis_W = fit.in_plane_axes_W[0];
+                    // The tilt's prior noise is the measured sensor noise alone: the
+                    // residuals carry the rest (roll, scrape) as data.
+                    self.slide_tilt_sigma_rad = slide_tilt_sigma(
+                        &fit,
+                        contacts,
+                        self.measured_contact_noise_m(),
+                        &self.settings.normal_criterion,
+                    );
                     if pattern.centre_touch && self.centre == CentreTouch::NotYet {
                         // Touch where the foot will stand, then fit again with it.
                         self.centre = CentreTouch::Approaching;

@@ -42,11 +42,13 @@ impl Default for PaperFriction {
 /// Bisection on a grid posterior over `mu*`.
 ///
 /// The likelihood of a stick at probe ratio `m` is
-/// `P(z = 1 | mu*) = p + (1 - 2p) Phi(((1 + c) mu*/m - 1) / sigma_r)`: the applied ratio is
-/// off by a relative Gaussian error `sigma_r`, a foot pushed at most a fraction `c` above
-/// `mu*` creeps too slowly for the slip detector and reads as stuck, and the detector flips
-/// its answer with probability `p`. The next probe is the posterior `probe_quantile`; the reported coefficient is the
-/// lower quantile `1 - confidence`, so `P(mu* >= mu_est) >= confidence` under the model.
+/// `P(z = 1 | mu*) = q + (1 - p - q) Phi(((1 + c) mu*/m - 1) / sigma_r)`: the applied ratio
+/// is off by a relative Gaussian error `sigma_r`, a foot pushed at most a fraction `c` above
+/// `mu*` creeps too slowly for the slip detector and reads as stuck, a slide that would
+/// stick reads as a slip with probability `p` (`misdetection`) and one that would slide
+/// reads as stuck with probability `q` (`false_stick`; by default one rate, `q = p`). The next probe is the posterior `probe_quantile`; the reported coefficient is
+/// the lower quantile `1 - confidence`, so `P(mu* >= mu_est) >= confidence` under the
+/// model.
 /// It stops when the reported value is within `tolerance` of the posterior median.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -64,10 +66,19 @@ pub struct BisectionFriction {
     /// sensor noise (about 330 slides per group; the pooled 95 % interval was
     /// [0.0075, 0.0115]).
     pub ratio_sigma: f64,
-    /// Probability that the slip detector gives the wrong answer, in [0, 0.5). Default
-    /// 0.024: the largest per-group estimate of the same fit (pooled [0.003, 0.010]). What
-    /// it mostly covers are slips a few percent below `mu*`, the safe side.
+    /// Probability that a slide the model calls stuck reads as a slip (false slip), in
+    /// [0, 0.5). Default 0.024: the largest per-group estimate of the same fit (pooled
+    /// [0.003, 0.010]). What it mostly covers are slips a few percent below `mu*`, the
+    /// safe side.
     pub misdetection: f64,
+    /// Probability that a slide the model calls slipped reads as stuck (false stick), in
+    /// [0, 0.5). Default 0.024, the same as `misdetection` (one symmetric rate, as fitted).
+    /// `examples/proprio_eval` also fits the two apart: on 1716 slides (seed 12) the
+    /// false-stick rate came out near 0 (at most 0.0075 a group) and the false-slip rate
+    /// up to 0.075, but with rates like those the estimates came out above `mu*` more
+    /// often, not less (near the edge the slides of one foothold err together, which a
+    /// per-slide fit cannot see), so the default keeps one rate.
+    pub false_stick: f64,
     /// Relative excess `c` of the ratio over `mu*` below which a slide creeps too slowly to
     /// read as a slip, in [0, 0.5). Default 0.03 (measured in the simulator: at 1.7 %
     /// over `mu*` the foot creeps at an eighth of the commanded speed, at 3 % at a sixth).
@@ -90,6 +101,7 @@ impl Default for BisectionFriction {
             grid_cells: 460,
             ratio_sigma: 0.013,
             misdetection: 0.024,
+            false_stick: 0.024,
             creep_fraction: 0.03,
             probe_quantile: 0.5,
             confidence: 0.95,
@@ -159,6 +171,7 @@ impl FrictionStrategy {
                 }
                 positive("ratio_sigma", b.ratio_sigma)?;
                 in_range("misdetection", b.misdetection, 0.0, 0.5 - 1e-9, "[0, 0.5)")?;
+                in_range("false_stick", b.false_stick, 0.0, 0.5 - 1e-9, "[0, 0.5)")?;
                 in_range(
                     "creep_fraction",
                     b.creep_fraction,
@@ -195,7 +208,7 @@ fn count(what: &'static str, n: u32) -> Result<()> {
 }
 
 /// The slip detector's error model for one slide, in the Bisection likelihood
-/// `P(z = 1 | mu*) = p + (1 - 2p) Phi(((1 + c) mu*/m - 1) / sigma)` with
+/// `P(z = 1 | mu*) = q + (1 - p - q) Phi(((1 + c) mu*/m - 1) / sigma)` with
 /// `sigma² = ratio_sigma² + extra_sigma²`: a slide pushed less than the fraction `c` above
 /// `mu*` travels too little in its time to read as a slip, and the detector's own noise
 /// blurs that edge by `extra_sigma` (relative).
@@ -508,7 +521,8 @@ impl BisectionState {
         for i in 0..self.log_weights.len() {
             let mu = self.cell_centre(i);
             let p_stick = normal_cdf(((1.0 + l.creep_fraction) * mu / ratio - 1.0) / sigma);
-            let p_z1 = s.misdetection + (1.0 - 2.0 * s.misdetection) * p_stick;
+            // `1 - (p + q)`: with `q = p` exactly the former `1 - 2p` (doubling is exact).
+            let p_z1 = s.false_stick + (1.0 - (s.misdetection + s.false_stick)) * p_stick;
             let like = if stuck { p_z1 } else { 1.0 - p_z1 };
             self.log_weights[i] += like.max(1e-300).ln();
         }

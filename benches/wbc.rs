@@ -91,6 +91,17 @@ fn pyramid_tracking_failures() {
     );
 }
 
+/// The least-squares request of a seeded problem.
+fn least_squares(inst: &common::Instance, w: &Vector6<f64>) -> StanceProblem<'static> {
+    StanceProblem {
+        contacts: inst.contacts,
+        p_WCom: inst.p_WCom,
+        wrench_des: *w,
+        external: &[],
+        tracking: Tracking::LeastSquares,
+    }
+}
+
 fn bench_socp(c: &mut Criterion) {
     pyramid_tracking_failures();
     let mut group = c.benchmark_group("stance_socp");
@@ -143,14 +154,7 @@ fn bench_socp(c: &mut Criterion) {
         // without a solve) and how many problems end with an active cone or bound.
         let (mut iters, mut solved, mut answered) = (0u32, 0usize, 0usize);
         for (inst, w) in &probs {
-            let pb = StanceProblem {
-                contacts: inst.contacts,
-                p_WCom: inst.p_WCom,
-                wrench_des: *w,
-                external: &[],
-                tracking: Tracking::LeastSquares,
-            };
-            if let Ok(f) = solver.solve(&pb) {
+            if let Ok(f) = solver.solve(&least_squares(inst, w)) {
                 answered += 1;
                 iters += f.iterations;
                 solved += usize::from(f.iterations > 0);
@@ -166,14 +170,7 @@ fn bench_socp(c: &mut Criterion) {
             b.iter(|| {
                 let (inst, w) = &probs[k % probs.len()];
                 k += 1;
-                let pb = StanceProblem {
-                    contacts: inst.contacts,
-                    p_WCom: inst.p_WCom,
-                    wrench_des: *w,
-                    external: &[],
-                    tracking: Tracking::LeastSquares,
-                };
-                black_box(solver.solve(black_box(&pb)).is_ok())
+                black_box(solver.solve(black_box(&least_squares(inst, w))).is_ok())
             })
         });
     }

@@ -680,10 +680,9 @@ impl TickValues {
 
     /// Whether every stance foot's normal force of `f0` lies inside its bounds.
     fn f0_within_bounds(&self, settings: &StanceForceSettings) -> bool {
-        (0..4).filter(|&i| self.stance[i]).all(|i| {
-            let f_n = self.n[i].dot(&self.f0[i]);
-            f_n >= settings.min_normal_force_n && f_n <= settings.max_normal_force_n
-        })
+        (0..4)
+            .filter(|&i| self.stance[i])
+            .all(|i| bound_violation(settings, self.n[i].dot(&self.f0[i])) <= 0.0)
     }
 
     /// Whether `f0` lies inside every stance foot's cone (or pyramid) and normal-force
@@ -860,25 +859,25 @@ impl Qp {
     /// normal-force bounds, within the post-check's relative tolerance
     /// ([`StanceForceSettings::max_violation_rel`]).
     fn keeps_bounds(&self, settings: &StanceForceSettings, v: &TickValues) -> bool {
-        let x = &self.solver.solution.x;
         self.feet.iter().enumerate().all(|(k, &i)| {
             if !v.stance[i] {
                 return true;
             }
-            let (Some(&g1), Some(&g2), Some(&gn)) =
-                (x.get(3 * k), x.get(3 * k + 1), x.get(3 * k + 2))
-            else {
-                return false;
-            };
-            let f = v.f0[i] + v.t1[i] * g1 + v.t2[i] * g2 + v.n[i] * gn;
-            let f_n = v.n[i].dot(&f);
-            let scale = f.norm().max(1.0);
-            let viol = (settings.min_normal_force_n - f_n)
-                .max(f_n - settings.max_normal_force_n)
-                .max(0.0)
-                / scale;
+            let f = self.force(k, i, v);
+            let viol = bound_violation(settings, v.n[i].dot(&f)) / f.norm().max(1.0);
             viol <= settings.max_violation_rel
         })
+    }
+
+    /// Foot `i`'s force (world, N) in the solution, `k` its position in the columns.
+    fn force(&self, k: usize, i: usize, v: &TickValues) -> Vector3<f64> {
+        let x = &self.solver.solution.x;
+        let at = |c: usize| x.get(3 * k + c).copied().unwrap_or(f64::NAN);
+        match self.form {
+            Form::LeastSquares => v.f0[i] + v.t1[i] * at(0) + v.t2[i] * at(1) + v.n[i] * at(2),
+            Form::ExactRows => Vector3::new(at(0), at(1), at(2)),
+            Form::ExactInternal => v.f0[i] + v.internal_force(k, x),
+        }
     }
 
     fn solve(
@@ -1440,6 +1439,13 @@ impl StanceForceSolver {
     }
 }
 
+/// How far a normal force `f_n` (N) lies outside the normal-force bounds, N (0 inside).
+fn bound_violation(settings: &StanceForceSettings, f_n: f64) -> f64 {
+    (settings.min_normal_force_n - f_n)
+        .max(f_n - settings.max_normal_force_n)
+        .max(0.0)
+}
+
 /// The forces of a solved problem: the status checked, each force polished into its cone
 /// and bounds, the post-check applied.
 fn finish(
@@ -1450,79 +1456,69 @@ fn finish(
     status: SolverStatus,
     iterations: u32,
 ) -> Result<StanceForces> {
-    {
-        match status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-            SolverStatus::PrimalInfeasible
-            | SolverStatus::AlmostPrimalInfeasible
-            | SolverStatus::DualInfeasible
-            | SolverStatus::AlmostDualInfeasible => return Err(WbcError::Infeasible { status }),
-            _ => return Err(WbcError::SolverFailed { status }),
-        }
-        let x = &qp.solver.solution.x;
-        let mut f_W = [Vector3::zeros(); 4];
-        let mut violation: f64 = 0.0;
-        for (k, &i) in qp.feet.iter().enumerate() {
-            if !v.stance[i] {
-                continue;
-            }
-            let f = match qp.form {
-                Form::LeastSquares => {
-                    let xi = Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
-                    v.f0[i] + v.t1[i] * xi.x + v.t2[i] * xi.y + v.n[i] * xi.z
-                }
-                Form::ExactRows => Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]),
-                Form::ExactInternal => v.f0[i] + v.internal_force(k, x),
-            };
-            if !f.iter().all(|c| c.is_finite()) {
-                return Err(WbcError::SolverFailed { status });
-            }
-            let (lo, hi) = (settings.min_normal_force_n, settings.max_normal_force_n);
-            let f_n = v.n[i].dot(&f);
-            let f_t_W = f - v.n[i] * f_n;
-            let f_t = f_t_W.norm();
-            let scale = f.norm().max(1.0);
-            // With the apex moved by the force error's room (the inscribed pyramid's
-            // moved set lies inside the round cone with the same apex).
-            let f_a = f_n - v.apex[i];
-            let viol = (f_t - v.mu[i] * f_a).max(lo - f_n).max(f_n - hi).max(0.0) / scale;
-            violation = violation.max(viol);
-            // Polish: the interior-point solution may sit outside its cone or bounds by
-            // the solver's feasibility tolerance (~1e-7 relative). Project it back, so
-            // that every returned force is inside its cone; a larger violation is
-            // rejected below.
-            let f_n_p = f_n.clamp(lo, hi);
-            let f_t_max = v.mu[i] * (f_n_p - v.apex[i]).max(0.0);
-            let f = if f_t > f_t_max && f_t > 0.0 {
-                v.n[i] * f_n_p + f_t_W * (f_t_max / f_t)
-            } else {
-                v.n[i] * f_n_p + f_t_W
-            };
-            f_W[i] = f;
-        }
-        let residual = v.wrench_of(&f_W) - v.w;
-        let rel = residual.norm() / v.w.norm().max(1.0);
-        let residual_bad = tracking == Tracking::Exact
-            && rel.partial_cmp(&settings.exact_residual_rel) != Some(std::cmp::Ordering::Less);
-        if violation > settings.max_violation_rel || residual_bad || !rel.is_finite() {
-            return Err(WbcError::InaccurateSolution {
-                status,
-                residual: if tracking == Tracking::Exact {
-                    rel
-                } else {
-                    0.0
-                },
-                violation_rel: violation,
-            });
-        }
-        Ok(StanceForces {
-            f_W,
-            mu_used: v.mu,
-            wrench_residual: residual,
-            status,
-            iterations,
-        })
+    match status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        SolverStatus::PrimalInfeasible
+        | SolverStatus::AlmostPrimalInfeasible
+        | SolverStatus::DualInfeasible
+        | SolverStatus::AlmostDualInfeasible => return Err(WbcError::Infeasible { status }),
+        _ => return Err(WbcError::SolverFailed { status }),
     }
+    let mut f_W = [Vector3::zeros(); 4];
+    let mut violation: f64 = 0.0;
+    for (k, &i) in qp.feet.iter().enumerate() {
+        if !v.stance[i] {
+            continue;
+        }
+        let f = qp.force(k, i, v);
+        if !f.iter().all(|c| c.is_finite()) {
+            return Err(WbcError::SolverFailed { status });
+        }
+        let (lo, hi) = (settings.min_normal_force_n, settings.max_normal_force_n);
+        let f_n = v.n[i].dot(&f);
+        let f_t_W = f - v.n[i] * f_n;
+        let f_t = f_t_W.norm();
+        let scale = f.norm().max(1.0);
+        // With the apex moved by the force error's room (the inscribed pyramid's
+        // moved set lies inside the round cone with the same apex).
+        let f_a = f_n - v.apex[i];
+        let viol = (f_t - v.mu[i] * f_a).max(bound_violation(settings, f_n)) / scale;
+        violation = violation.max(viol);
+        // Polish: the interior-point solution may sit outside its cone or bounds by
+        // the solver's feasibility tolerance (~1e-7 relative). Project it back, so
+        // that every returned force is inside its cone; a larger violation is
+        // rejected below.
+        let f_n_p = f_n.clamp(lo, hi);
+        let f_t_max = v.mu[i] * (f_n_p - v.apex[i]).max(0.0);
+        let f = if f_t > f_t_max && f_t > 0.0 {
+            v.n[i] * f_n_p + f_t_W * (f_t_max / f_t)
+        } else {
+            v.n[i] * f_n_p + f_t_W
+        };
+        f_W[i] = f;
+    }
+    let residual = v.wrench_of(&f_W) - v.w;
+    let rel = residual.norm() / v.w.norm().max(1.0);
+    let residual_bad = tracking == Tracking::Exact
+        && rel.partial_cmp(&settings.exact_residual_rel) != Some(std::cmp::Ordering::Less);
+    if violation > settings.max_violation_rel || residual_bad || !rel.is_finite() {
+        return Err(WbcError::InaccurateSolution {
+            status,
+            residual: if tracking == Tracking::Exact {
+                rel
+            } else {
+                0.0
+            },
+            violation_rel: violation,
+        });
+    }
+    Ok(StanceForces {
+        f_W,
+        mu_used: v.mu,
+        wrench_residual: residual,
+        status,
+        iterations,
+    })
 }
 
 use std::ops::{AddAssign, SubAssign};
@@ -1550,8 +1546,9 @@ mod tests {
     /// cones-only relaxation when its optimum keeps the bounds, else the bounded problem)
     /// equals the bounded problem's own optimum: on 600 seeded least-squares problems with
     /// 3 and 4 feet, tilts to 0.5 rad, mu 0.2–1.0 and a floor of 1 or 30 N (so that the
-    /// lower bound is often active), every force agrees to 1e-3 N, and each path is
-    /// taken at least once.
+    /// lower bound is often active), every answer has the bounded optimum's cost (to 1e-6
+    /// relative) and wrench (to 1e-3 N) and keeps its floor, and each path is taken at
+    /// least once.
     #[test]
     fn fast_paths_give_the_bounded_optimum() {
         let mut rng = Lcg(7);

@@ -438,37 +438,26 @@ pub struct SlideOutcome {
 }
 
 /// Standard deviation of `fit`'s normal tilt along its first in-plane axis (the slide
-/// axis), rad: `√(β / (α S))`, `S = Σ ((c_k − c̄)·v1)²` over `contacts_W`: the scale of the
-/// tilt's Student-t posterior (the least-squares slope's variance is `σ² / S`) with the
-/// normal criterion's Gamma prior on the contact noise precision (shape `α0`, scale from
-/// `noise_sigma_m`): `α = α0 + (K − 3)/2`, `β = α0 σ0² + RSS / 2`.
+/// axis), rad: `√(β / (α S))`, `S` the contacts' scatter along that axis
+/// ([`super::plane::PlaneFit::in_plane_scatter_max`]): the scale of the tilt's Student-t
+/// posterior (the least-squares slope's variance is `σ² / S`), with the normal
+/// criterion's Gamma posterior `(α, β)` on the contact noise precision
+/// (`CalibratedNormalCriterion::noise_posterior`, scale from `noise_sigma_m`).
 fn slide_tilt_sigma(
     fit: &super::plane::PlaneFit,
-    contacts_W: &[Vector3<f64>],
     noise_sigma_m: f64,
     criterion: &NormalCriterion,
 ) -> f64 {
-    let a0 = match criterion {
-        NormalCriterion::Calibrated(c) => c.noise_prior_shape,
-        NormalCriterion::Paper(_) => {
-            super::normal::CalibratedNormalCriterion::default().noise_prior_shape
-        }
+    let prior = match criterion {
+        NormalCriterion::Calibrated(c) => *c,
+        NormalCriterion::Paper(_) => super::normal::CalibratedNormalCriterion::default(),
     };
-    let k = contacts_W.len() as f64;
-    let alpha = a0 + 0.5 * (k - 3.0);
-    let beta = a0 * noise_sigma_m * noise_sigma_m + 0.5 * fit.residual_sum_sq();
+    let (alpha, beta) = prior.noise_posterior(fit, noise_sigma_m);
     // The tilt's marginal posterior is a Student-t with `2α` degrees of freedom and scale
     // `√(β / (α S))`, the posterior the normal criterion evaluates; its scale stands for
     // the Gaussian's standard deviation.
     let var = beta / alpha.max(1e-9);
-    let axis = fit.in_plane_axes_W[0].into_inner();
-    let s: f64 = contacts_W
-        .iter()
-        .map(|c| {
-            let d = (c - fit.centroid_W).dot(&axis);
-            d * d
-        })
-        .sum();
+    let s = fit.in_plane_scatter_max();
     if s > 0.0 && var.is_finite() {
         (var / s).sqrt()
     } else {
@@ -1396,7 +1385,6 @@ impl Explorer {
                     // residuals carry the rest (roll, scrape) as data.
                     self.slide_tilt_sigma_rad = slide_tilt_sigma(
                         &fit,
-                        contacts,
                         self.measured_contact_noise_m(),
                         &self.settings.normal_criterion,
                     );

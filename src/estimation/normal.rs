@@ -177,12 +177,8 @@ impl NormalCriterion {
             });
         }
         let calibrated = |c: &CalibratedNormalCriterion| {
-            let k = fit.contacts as f64;
-            let alpha = c.noise_prior_shape + 0.5 * (k - 3.0);
-            let beta =
-                c.noise_prior_shape * noise_sigma_m * noise_sigma_m + 0.5 * fit.residual_sum_sq();
-            let s_min = fit.in_plane_scatter_min();
-            (alpha, beta, s_min)
+            let (alpha, beta) = c.noise_posterior(fit, noise_sigma_m);
+            (alpha, beta, fit.in_plane_scatter_min())
         };
         match self {
             NormalCriterion::Calibrated(c) => {
@@ -234,6 +230,18 @@ impl NormalCriterion {
                 })
             }
         }
+    }
+}
+
+impl CalibratedNormalCriterion {
+    /// The Gamma posterior `(α, β)` of the contacts' noise precision after `fit`, with
+    /// the prior of shape `noise_prior_shape` and scale from `noise_sigma_m` (m):
+    /// `α = α0 + (K − 3)/2`, `β = α0 σ0² + RSS / 2`.
+    pub(crate) fn noise_posterior(&self, fit: &PlaneFit, noise_sigma_m: f64) -> (f64, f64) {
+        let a0 = self.noise_prior_shape;
+        let alpha = a0 + 0.5 * (fit.contacts as f64 - 3.0);
+        let beta = a0 * noise_sigma_m * noise_sigma_m + 0.5 * fit.residual_sum_sq();
+        (alpha, beta)
     }
 }
 

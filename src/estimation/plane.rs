@@ -122,6 +122,12 @@ impl PlaneFit {
         self.residual_sum_sq_m2
     }
 
+    /// Largest eigenvalue of the in-plane scatter `Σ u_k u_kᵀ` (2×2), m² (`l1 / K`): the
+    /// scatter along `in_plane_axes_W[0]`.
+    pub fn in_plane_scatter_max(&self) -> f64 {
+        self.eigenvalues[0] / self.contacts as f64
+    }
+
     /// Smallest eigenvalue of the in-plane scatter `Σ u_k u_kᵀ` (2×2), m² (`l2 / K`).
     pub fn in_plane_scatter_min(&self) -> f64 {
         self.eigenvalues[1] / self.contacts as f64

@@ -414,14 +414,7 @@ impl ProbeCapSolver {
     pub fn max_normal_force(&mut self, problem: &ProbeCapProblem<'_>) -> Result<f64> {
         let v = self.values(problem)?;
         let status = self.solve(&v)?;
-        match status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-            SolverStatus::PrimalInfeasible
-            | SolverStatus::AlmostPrimalInfeasible
-            | SolverStatus::DualInfeasible
-            | SolverStatus::AlmostDualInfeasible => return Err(WbcError::Infeasible { status }),
-            _ => return Err(WbcError::SolverFailed { status }),
-        }
+        super::socp::solved(status)?;
         let x = &self.solver.solution.x;
         let l = self.layout;
         let s_raw = x[l.s_col()];

@@ -1439,6 +1439,20 @@ impl StanceForceSolver {
     }
 }
 
+/// `Ok` for clarabel's `Solved` and `AlmostSolved`; [`WbcError::Infeasible`] for an
+/// (almost) infeasible status, [`WbcError::SolverFailed`] for any other. Shared by the
+/// stance-force and probe-cap SOCPs.
+pub(crate) fn solved(status: SolverStatus) -> Result<()> {
+    match status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(()),
+        SolverStatus::PrimalInfeasible
+        | SolverStatus::AlmostPrimalInfeasible
+        | SolverStatus::DualInfeasible
+        | SolverStatus::AlmostDualInfeasible => Err(WbcError::Infeasible { status }),
+        _ => Err(WbcError::SolverFailed { status }),
+    }
+}
+
 /// How far a normal force `f_n` (N) lies outside the normal-force bounds, N (0 inside).
 fn bound_violation(settings: &StanceForceSettings, f_n: f64) -> f64 {
     (settings.min_normal_force_n - f_n)
@@ -1456,14 +1470,7 @@ fn finish(
     status: SolverStatus,
     iterations: u32,
 ) -> Result<StanceForces> {
-    match status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        SolverStatus::PrimalInfeasible
-        | SolverStatus::AlmostPrimalInfeasible
-        | SolverStatus::DualInfeasible
-        | SolverStatus::AlmostDualInfeasible => return Err(WbcError::Infeasible { status }),
-        _ => return Err(WbcError::SolverFailed { status }),
-    }
+    solved(status)?;
     let mut f_W = [Vector3::zeros(); 4];
     let mut violation: f64 = 0.0;
     for (k, &i) in qp.feet.iter().enumerate() {

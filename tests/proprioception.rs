@@ -212,11 +212,15 @@ fn slides_with_three_times_the_noise_stay_conservative() {
 }
 
 /// At three times the noise the slide's impedance force carries `K σ_p + D σ_v` of noise
-/// per tick, and the normal force follows it at the ratio: unfiltered, the contact force
-/// chattered between nothing and 40 N at 400 Hz, and on mu* 1.0 slides 10–30 % below mu*
-/// slid 4–27 mm (this trial, found by `proprio_eval`, estimated 0.83). Filtered
+/// per tick, and the normal force follows it at the ratio. Filtered
 /// (`SlideSettings::force_filter_s`), no slide clearly below mu* moves and the estimate
 /// lands within 0.05 below mu*.
+///
+/// This trial was found by `proprio_eval` when rapier solved friction in its relax pass
+/// only: unfiltered, the contact force chattered between nothing and 40 N at 400 Hz, slides
+/// 10–30 % below mu* 1.0 slid 4–27 mm and the estimate was 0.83. With friction in both
+/// passes (`PhysicsSettings::friction_in_bias_pass`, the default) the unfiltered trial's
+/// slides below mu* hold too; the filter stays for the force noise it removes.
 #[test]
 fn a_noisy_slide_force_does_not_chatter_the_foot_off_its_stick() {
     let (model, mut settings) = quadruped();
@@ -257,17 +261,5 @@ fn a_noisy_slide_force_does_not_chatter_the_foot_off_its_stick() {
         r.estimate.mu <= mu && r.estimate.mu >= mu - 0.05,
         "mu {}",
         r.estimate.mu
-    );
-    // The same trial unfiltered: the chatter is what the filter removes.
-    let mut unfiltered = settings.clone();
-    unfiltered.explorer.slide.force_filter_s = 0.0;
-    let u = run(&unfiltered);
-    assert!(
-        u.slides.iter().any(|s| s.ratio < 0.95 * mu && !s.stuck),
-        "unfiltered slides {:?}",
-        u.slides
-            .iter()
-            .map(|s| (s.ratio, s.stuck))
-            .collect::<Vec<_>>()
     );
 }

@@ -1,7 +1,9 @@
 //! Standing for 10 s simulated under the SOCP controller, with the default sensor noise:
 //! on flat ground and on a 0.3 rad tile with mu 0.6. The sum of the vertical
 //! ground-truth contact forces stays within 1 % of m g, the trunk drifts less than 2 mm,
-//! and no foot slips more than 0.2 mm.
+//! and no foot slips more than 0.2 mm. A stance swaying its trunk on a tilted tile, the
+//! feet loaded to 3/4 of the tile's mu, does not creep
+//! ([`PhysicsSettings::friction_in_bias_pass`]).
 //!
 //! The controller puts each stance force at the sphere foot's contact point (`p_F - r n`),
 //! as the ground does; a point-foot model would park the trunk about 5 mm off its target
@@ -10,7 +12,9 @@
 #![allow(non_snake_case)]
 
 use haptic_foothold::FrictionCone;
-use haptic_foothold::sim::{SimSettings, SimWorld, StandingSettings, TerrainSettings, TileSpec};
+use haptic_foothold::sim::{
+    PhysicsSettings, SimSettings, SimWorld, StandingSettings, TerrainSettings, TileSpec,
+};
 use haptic_foothold::wbc::{
     Controller, ControllerInput, ControllerSettings, Leg, LegCommand, RobotModel, TrunkTarget,
 };
@@ -29,11 +33,34 @@ struct Standing {
     fell: bool,
 }
 
+/// A trunk target that moves the trunk by `(a sin(2π 1.5 t), a (cos(2π 1.1 t) - 1), 0)`, m:
+/// a sway that shifts the load among the feet all the time.
+#[derive(Clone, Copy)]
+struct Sway {
+    amplitude_m: f64,
+    duration_s: f64,
+}
+
+const STILL: Sway = Sway {
+    amplitude_m: 0.0,
+    duration_s: 10.0,
+};
+
 fn stand(terrain: TerrainSettings, standing: StandingSettings) -> Standing {
+    stand_with(terrain, standing, STILL, PhysicsSettings::default())
+}
+
+fn stand_with(
+    terrain: TerrainSettings,
+    standing: StandingSettings,
+    sway: Sway,
+    physics: PhysicsSettings,
+) -> Standing {
     let model = RobotModel::quadruped().unwrap();
     let m_g = model.total_mass() * 9.81;
     let settings = SimSettings {
         terrain,
+        physics,
         ..Default::default()
     };
     let mut world = SimWorld::new(&model, settings).unwrap();
@@ -48,8 +75,17 @@ fn stand(terrain: TerrainSettings, standing: StandingSettings) -> Standing {
             LegCommand::Stance(FrictionCone::exact(s.normal_W.into_inner(), s.mu).unwrap());
     }
     let mut controller = Controller::new(model, ControllerSettings::default()).unwrap();
-    let trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
-    while world.time() < 10.0 - 1e-9 {
+    let mut trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
+    let tau = 2.0 * std::f64::consts::PI;
+    while world.time() < sway.duration_s - 1e-9 {
+        let t = world.time();
+        let a = sway.amplitude_m;
+        trunk.p_WB = start.p_WB
+            + nalgebra::Vector3::new(
+                a * (tau * 1.5 * t).sin(),
+                a * ((tau * 1.1 * t).cos() - 1.0),
+                0.0,
+            );
         let sensors = world.sense();
         let out = controller
             .step(&ControllerInput {
@@ -130,4 +166,54 @@ fn stands_on_a_steep_tile() {
     };
     let s = stand(TerrainSettings::FixedTiles(vec![tile]), standing);
     check("0.3 rad tile, mu 0.6", &s);
+}
+
+/// A stance that sways its trunk by 3 cm at 1.1–1.5 Hz on a 0.3 rad tile whose mu is
+/// 4/3 of the slope's tangent (standing still the feet use 3/4 of their cones, swaying
+/// more at times): the feet hold. With rapier's default of friction only in the relax pass
+/// the same feet creep (0.19 mm here, and 12–24 mm/s on the wedge walk's steep tiles; see
+/// [`PhysicsSettings::friction_in_bias_pass`]).
+#[test]
+fn a_swaying_stance_on_a_slope_does_not_creep() {
+    let inclination: f64 = 0.3;
+    let tile = TileSpec {
+        center_xy_m: [0.0, 0.0],
+        size_xy_m: [2.0, 2.0],
+        center_height_m: 0.0,
+        inclination_rad: inclination,
+        direction_rad: 0.5,
+        mu: inclination.tan() / 0.75,
+    };
+    let standing = StandingSettings {
+        base_height_m: 0.45,
+        ..Default::default()
+    };
+    let sway = Sway {
+        amplitude_m: 0.03,
+        duration_s: 3.0,
+    };
+    let terrain = TerrainSettings::FixedTiles(vec![tile]);
+    let s = stand_with(
+        terrain.clone(),
+        standing.clone(),
+        sway,
+        PhysicsSettings::default(),
+    );
+    let relax_only = stand_with(
+        terrain,
+        standing,
+        sway,
+        PhysicsSettings {
+            friction_in_bias_pass: false,
+            ..Default::default()
+        },
+    );
+    println!(
+        "swaying on a 0.3 rad tile of mu {:.3}: max foot slip {:.4} mm with friction in both passes, {:.4} mm with friction in the relax pass only",
+        tile.mu,
+        1e3 * s.slip_m,
+        1e3 * relax_only.slip_m
+    );
+    assert!(!s.fell);
+    assert!(s.slip_m < 0.1e-3, "slip {} m", s.slip_m);
 }

@@ -66,8 +66,10 @@ pub struct SlideSettings {
     /// Time constant of the first-order low-pass filter on the slide's tangential force
     /// command, s (0: none). The impedance force carries the position and velocity noise
     /// (`K σ_p` and `D σ_v` per tick); the normal force follows it at the ratio, so
-    /// unfiltered it chatters between nothing and several times its mean and the foot
-    /// slides on the chatter below `mu*`. A filter of `τ` passes `√(Δt / 2τ)` of white
+    /// unfiltered it chatters between nothing and several times its mean (in the
+    /// simulator with rapier's friction in its relax pass only, the foot then slid on the
+    /// chatter 10–30 % below `mu*`; with friction in both passes, the simulator's default,
+    /// it held in the same trial: `tests/proprioception.rs`). A filter of `τ` passes `√(Δt / 2τ)` of white
     /// noise at tick `Δt` (a quarter at 400 Hz for the default 0.02) and delays the force by
     /// `τ`, a tenth of the shortest slide; the creep model includes it. Default 0.02.
     pub force_filter_s: f64,

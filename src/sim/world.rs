@@ -66,6 +66,22 @@ pub struct PhysicsSettings {
     pub contact_damping_ratio: f64,
     /// Solver iterations (rapier's substeps) per step. Default 4.
     pub solver_iterations: usize,
+    /// Whether rapier solves friction in the biased (position-correcting) pass of each
+    /// substep as well as in the relax pass (rapier's `friction_in_bias_pass`, whose own
+    /// default is `false`). Default `true`.
+    ///
+    /// Without it a stance foot of the multibody robot creeps well inside its cone while its
+    /// load changes: the biased pass's normal impulses move the foot along the surface too
+    /// (a leg's inverse mass couples the directions), friction does not resist them there,
+    /// and the positions are integrated before the relax pass. Measured in the wedge walk's
+    /// steep field (inclination 0–0.5 rad, seed 1001, crate's robot): a stance foot on a
+    /// 0.5 rad tile of mu 0.654 slid at 12 mm/s with a contact force of 0.42–0.45 of
+    /// normal to tangential; the compact robot's (seed 1006) at 24 mm/s with 0.69–0.73 on a
+    /// tile of mu 0.932, for 77.9 mm. With friction in both passes the same walks' feet
+    /// slid only once the contact force reached the tile's mu (5.4 and 0.45 mm in all), and
+    /// the swaying stance of `tests/sim_standing.rs` slips 0.04 mm instead of 0.2–0.3 mm.
+    /// It costs about 4 % of the simulation's time (paper_eval, `--trials 1`).
+    pub friction_in_bias_pass: bool,
 }
 
 impl Default for PhysicsSettings {
@@ -76,6 +92,7 @@ impl Default for PhysicsSettings {
             contact_natural_frequency_hz: 1000.0,
             contact_damping_ratio: 10.0,
             solver_iterations: 4,
+            friction_in_bias_pass: true,
         }
     }
 }
@@ -336,7 +353,8 @@ pub(crate) fn terrain_groups() -> InteractionGroups {
 
 /// A rapier world with the simulator's physics settings: gravity `(0, 0, -9.81)`, the
 /// time step, contact recycling off (stale contact points otherwise), stiff contact
-/// softness for both dynamic and fixed contacts (feet do not sink), the solver iterations.
+/// softness for both dynamic and fixed contacts (feet do not sink), the solver iterations,
+/// friction in both solver passes ([`PhysicsSettings::friction_in_bias_pass`]).
 pub(crate) fn new_physics(p: &PhysicsSettings) -> PhysicsWorld {
     let mut physics = PhysicsWorld::new();
     physics.gravity = to_glam(&Vector3::new(0.0, 0.0, -STANDARD_GRAVITY));
@@ -344,6 +362,7 @@ pub(crate) fn new_physics(p: &PhysicsSettings) -> PhysicsWorld {
     ip.dt = p.dt_s;
     ip.num_solver_iterations = p.solver_iterations;
     ip.contact_recycling = false;
+    ip.friction_in_bias_pass = p.friction_in_bias_pass;
     let softness = SpringCoefficients::new(p.contact_natural_frequency_hz, p.contact_damping_ratio);
     ip.contact_softness = softness;
     ip.static_contact_softness = softness;

@@ -36,7 +36,17 @@ fn controller() -> Controller {
 
 #[test]
 fn standing_forces_carry_the_weight_and_map_to_stance_torques() {
-    let mut c = controller();
+    // The static map exactly: without the stance legs' inertia feed-forward, which adds
+    // the torques of the trunk's acceleration (zero at rest, up to the SOCP's tolerance;
+    // checked at the end).
+    let mut c = Controller::new(
+        RobotModel::quadruped().unwrap(),
+        ControllerSettings {
+            stance_inertia_feedforward: false,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let m = c.model().total_mass();
     let input = standing_input(FrictionCone::exact(Vector3::z(), 0.7).unwrap());
     let out = c.step(&input).unwrap().clone();
@@ -64,6 +74,15 @@ fn standing_forces_carry_the_weight_and_map_to_stance_torques() {
         torque += (data.foot_position(leg) - data.com()).cross(forces.force(leg));
     }
     assert!(torque.norm() < 1e-3, "{torque}");
+    // With the feed-forward (the default), at rest the torques are the static ones.
+    let tau_static = out.tau;
+    let mut c = controller();
+    let out = c.step(&input).unwrap();
+    assert!(
+        (out.tau - tau_static).amax() < 1e-3,
+        "{}",
+        out.tau - tau_static
+    );
 }
 
 #[test]

@@ -4,7 +4,8 @@
 //! mass matrix is `leg_mass_matrix`, and the angular momentum about the hip axis is the
 //! hip's generalised momentum `(M q̇)₀`. On both robots in `assets/` and every leg. With
 //! feature `sim`: the compact robot's hind leg swung on three feet rocks the trunk a tenth
-//! as much with the feed-forward as without.
+//! as much with the feed-forward as without, and a swaying stance with its legs' inertia in
+//! the torques (`stance_inertia_feedforward`) produces the commanded foot forces.
 
 #![allow(non_snake_case)]
 
@@ -174,4 +175,108 @@ fn the_swing_reaction_feedforward_keeps_the_trunk_still_and_the_stance_loaded() 
     // machine's float order while still requiring that most of the reaction is gone.
     assert!(w_on < 0.25 * w_off, "{w_on} against {w_off}");
     assert!(fn_on > fn_off, "{fn_on} against {fn_off}");
+}
+
+/// The robot of `file` (in `assets/`) standing on four feet on flat ground (mu 1, no
+/// sensor noise), its trunk swayed by `(a sin(2π 1.5 t), a (cos(2π 1.1 t) - 1), 0)` with
+/// `a` = 3 cm: a peak acceleration of 2.7 m/s², above the gait's centre-of-mass shift
+/// (about 1.7 m/s² for 10 cm in 0.6 s). Returns the RMS and the largest norm of the
+/// difference between a foot's true contact force and the force the SOCP commanded, N,
+/// over every foot and tick after the first second of 6 s.
+#[cfg(feature = "sim")]
+fn swaying(file: &str, feedforward: bool) -> (f64, f64) {
+    use haptic_foothold::FrictionCone;
+    use haptic_foothold::sim::{
+        SensorNoiseSettings, SimSettings, SimWorld, SlopeSettings, StandingSettings,
+        TerrainSettings, WalkSettings,
+    };
+    use haptic_foothold::wbc::{Controller, ControllerInput, LegCommand, TrunkTarget};
+
+    let path = format!("{}/assets/{file}", env!("CARGO_MANIFEST_DIR"));
+    let robot = RobotFile::load(&path).unwrap();
+    let model = robot.model().unwrap();
+    let resolved = WalkSettings::default()
+        .resolve(&model, &robot.gait)
+        .unwrap();
+    let settings = SimSettings {
+        terrain: TerrainSettings::Slope(SlopeSettings {
+            inclination_rad: 0.0,
+            direction_rad: 0.0,
+            mu: 1.0,
+        }),
+        sensors: SensorNoiseSettings {
+            enabled: false,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut world = SimWorld::new(&model, settings).unwrap();
+    let standing = StandingSettings {
+        base_height_m: resolved.gait.standing_base_height_m,
+        q_nominal: resolved.gait.standing_q,
+        ..Default::default()
+    };
+    let start = world.stand(&standing).unwrap();
+    let mut settings = resolved.controller.clone();
+    settings.stance_inertia_feedforward = feedforward;
+    let mut controller = Controller::new(model.clone(), settings).unwrap();
+    let legs = [LegCommand::Stance(FrictionCone::exact(Vector3::z(), 1.0).unwrap()); 4];
+    let mut trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
+    let (a, tau) = (0.03, 2.0 * std::f64::consts::PI);
+    let (mut sum2, mut n, mut worst) = (0.0, 0usize, 0.0_f64);
+    while world.time() < 6.0 {
+        let t = world.time();
+        trunk.p_WB = start.p_WB
+            + Vector3::new(
+                a * (tau * 1.5 * t).sin(),
+                a * ((tau * 1.1 * t).cos() - 1.0),
+                0.0,
+            );
+        let state = world.sense();
+        let out = controller
+            .step(&ControllerInput { state, trunk, legs })
+            .unwrap()
+            .clone();
+        world.apply(&out.tau).unwrap();
+        world.step_control_period().unwrap();
+        if let (Some(f), true) = (out.forces, t >= 1.0) {
+            let truth = world.ground_truth();
+            for leg in Leg::ALL {
+                let e = (truth.feet[leg.index()].f_W - f.force(leg)).norm();
+                sum2 += e * e;
+                n += 1;
+                worst = worst.max(e);
+            }
+        }
+    }
+    assert!(!world.record().fell);
+    assert!(n > 0);
+    ((sum2 / n as f64).sqrt(), worst)
+}
+
+/// With each stance leg's own inertia in its torques
+/// (`ControllerSettings::stance_inertia_feedforward`), the feet push with the forces the
+/// SOCP commands while the trunk accelerates; without it, the legs' inertia takes its
+/// share of the trunk's acceleration from the feet. Measured (this test, both robots):
+/// the crate's robot RMS 0.82 N and largest 5.2 N without, 0.18 N and 0.35 N with; the
+/// compact robot 0.39 N and 7.6 N without, 0.14 N and 1.9 N with. The largest error
+/// without exceeds the cones' 1.5 N room for tracking error (`DEFAULT_FORCE_ERROR_N`).
+#[cfg(feature = "sim")]
+#[test]
+fn the_stance_inertia_feedforward_makes_the_feet_push_as_commanded() {
+    for file in ["quadruped.toml", "compact.toml"] {
+        let (rms_off, max_off) = swaying(file, false);
+        let (rms_on, max_on) = swaying(file, true);
+        println!(
+            "{file}: |true - commanded| foot force RMS {rms_off:.3} N, largest {max_off:.2} N \
+             without; {rms_on:.3} N, {max_on:.2} N with"
+        );
+        assert!(
+            max_off > haptic_foothold::wbc::DEFAULT_FORCE_ERROR_N,
+            "{file}: {max_off}"
+        );
+        assert!(rms_on < 0.5 * rms_off, "{file}: {rms_on} against {rms_off}");
+        assert!(max_on < 0.3 * max_off, "{file}: {max_on} against {max_off}");
+        assert!(rms_on < 0.25, "{file}: {rms_on}");
+    }
 }

@@ -54,6 +54,29 @@ pub struct ControllerSettings {
     /// the front stance foot opposite it from 33 N to 1 N for 0.15 s, and that foot slid.
     /// Default true.
     pub swing_reaction_feedforward: bool,
+    /// Adds each stance leg's own inertial torques to its command, so that the foot pushes
+    /// on the ground with the SOCP's force while the trunk accelerates. With the foot
+    /// fixed and the base translating with acceleration `a` (world), the leg's joints
+    /// accelerate by `q̈ = -J⁻¹ a` (`J` the foot Jacobian in world) and the leg's rows of
+    /// the floating-base dynamics need `M_ll q̈ + M_lbᵀ a` more torque than the static
+    /// `g - Jᵀ f` (`M_ll`, `M_lb` from [`super::RobotModel::leg_momentum`]: its mass matrix
+    /// and linear momentum matrix). `a` is the acceleration the solved forces give: the
+    /// trunk PD's request (the desired wrench's force less gravity, over the robot's
+    /// mass) plus the part of the desired force the SOCP could not produce, over the mass.
+    /// With the request alone, the stance of `tests/sim_standing.rs` swaying on a 0.3 rad
+    /// tile with its feet at 3/4 of mu slid 18 mm (0.03 mm with the produced part): the
+    /// cones cut the request, and the legs were driven for an acceleration that did not
+    /// happen. Rotation and the velocity
+    /// (Coriolis) terms are left out. Without it, a leg's inertia takes its share of the
+    /// trunk's acceleration from the foot's force. Measured on four feet, flat ground, the
+    /// trunk swayed 3 cm at 1.1–1.5 Hz (2.7 m/s² peak; `tests/swing_reaction.rs`), the
+    /// true minus the commanded foot force: RMS 0.82 N and largest 5.2 N without, 0.18 N
+    /// and 0.35 N with, on the crate's robot (4 kg legs); 0.39 N and 7.6 N without, 0.14 N
+    /// and 1.9 N with, on the compact one. On the steep field's walk (crate's robot, seed
+    /// 1001) at the end of a centre-of-mass shift at 0.4 m/s, a foot commanded 57 N along
+    /// the normal got 48 N with the tangential force it was commanded (31 N), used the
+    /// whole of its 0.654 cone and slid 5.4 mm. Default true.
+    pub stance_inertia_feedforward: bool,
     /// The stance-force SOCP. Default [`StanceForceSettings::default`] with
     /// `friction_margin_rad` 0.03 (the haptic judge's margin, so that the forces keep room
     /// for tracking error: measured on the compact robot without it, the commanded force
@@ -72,6 +95,7 @@ impl Default for ControllerSettings {
             torque_limit_fraction: 1.0,
             max_swing_impedance_force_n: 30.0,
             swing_reaction_feedforward: true,
+            stance_inertia_feedforward: true,
             stance: StanceForceSettings {
                 friction_margin_rad: 0.03,
                 force_error_n: super::DEFAULT_FORCE_ERROR_N,
@@ -376,6 +400,30 @@ impl Controller {
         w
     }
 
+    /// The inertial torques of stance leg `leg` (N·m, base to foot) for its foot held
+    /// still while the base translates with acceleration `a_W` (world, m/s²): see
+    /// [`ControllerSettings::stance_inertia_feedforward`]. Zero where the foot Jacobian is
+    /// singular (a straight leg).
+    fn stance_inertia(&self, leg: Leg, a_W: &Vector3<f64>) -> Vector3<f64> {
+        let J = self.data.foot_jacobian(leg);
+        let scale = J.norm().max(1e-9);
+        if J.determinant().abs() < 1e-6 * scale * scale * scale {
+            return Vector3::zeros();
+        }
+        let Some(J_inv) = J.try_inverse() else {
+            return Vector3::zeros();
+        };
+        let q_leg = self
+            .data
+            .joint_angles()
+            .fixed_rows::<3>(3 * leg.index())
+            .into_owned();
+        let m = self.model.leg_momentum(leg, &q_leg);
+        let a_B = self.data.base_pose().rotation.inverse() * a_W;
+        let qdd = -(J_inv * a_W);
+        m.mass_matrix * qdd + m.linear.transpose() * a_B
+    }
+
     /// The desired wrench about the COM from the trunk PD (gravity included), world,
     /// `[N; N·m]`, for the state and target given, using the COM in `self.data()`.
     fn trunk_wrench(&self, state: &RobotState, t: &TrunkTarget) -> Vector6<f64> {
@@ -465,6 +513,12 @@ impl Controller {
         }
         let input = &state;
         let mut wrench_des = self.trunk_wrench(input, trunk);
+        // The trunk's acceleration the PD asks for (before the swing legs' reactions, which
+        // the stance supplies without accelerating the trunk); corrected below by what the
+        // SOCP could not produce.
+        let a_trunk_W = (wrench_des.fixed_rows::<3>(0).into_owned()
+            - Vector3::z() * (self.model.total_mass() * STANDARD_GRAVITY))
+            / self.model.total_mass();
         let mut tau = SVector::<f64, 12>::zeros();
         let mut contacts = [None; 4];
         let mut external = [None; 4];
@@ -566,6 +620,16 @@ impl Controller {
             None
         };
         if let Some(sol) = &forces {
+            // The trunk's acceleration the solved forces give: the PD's request plus the
+            // part of the desired force the SOCP could not produce.
+            let produced: Vector3<f64> = Leg::ALL
+                .iter()
+                .filter(|l| contacts[l.index()].is_some())
+                .map(|&l| *sol.force(l))
+                .chain(ext_list[..n_ext].iter().map(|e| e.f_W))
+                .sum();
+            let a_trunk_W =
+                a_trunk_W + (produced - wrench_des.fixed_rows::<3>(0)) / self.model.total_mass();
             for leg in Leg::ALL {
                 let i = leg.index();
                 if let Some(contact) = &contacts[i] {
@@ -576,6 +640,9 @@ impl Controller {
                     let moment = lever.cross(f);
                     let mut tau_leg = -(self.data.foot_jacobian(leg).transpose() * f)
                         + self.data.gravity_torques(leg);
+                    if self.settings.stance_inertia_feedforward {
+                        tau_leg += self.stance_inertia(leg, &a_trunk_W);
+                    }
                     for k in 0..3 {
                         if let Some(X_WJ) = self.data.joint_pose(leg, k) {
                             let axis_W =

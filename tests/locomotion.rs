@@ -726,3 +726,179 @@ fn a_landing_off_the_foothold_plane_is_rejected() {
         |e| matches!(e, Event::FootholdDecided(r) if r.decision == FootholdDecision::Returned)
     ));
 }
+
+/// The standing state of [`standing_state`] with the base `base_drop_m` lower and `leg`'s
+/// foot `drop_m` lower (world) than standing, the other feet where they stood, by Newton
+/// steps on each leg's joints: a trunk lowered over a foot on a lower tile.
+fn lowered_state(
+    model: &RobotModel,
+    s: &ResolvedSettings,
+    base_drop_m: f64,
+    leg: Leg,
+    drop_m: f64,
+    time_s: f64,
+) -> RobotState {
+    let mut state = standing_state(model, s, time_s);
+    let mut data = model.make_data();
+    model
+        .update(&mut data, &state.p_WB, &state.R_WB, &state.q)
+        .unwrap();
+    let targets: Vec<Vector3<f64>> = Leg::ALL
+        .iter()
+        .map(|&l| data.foot_position(l) - Vector3::z() * if l == leg { drop_m } else { 0.0 })
+        .collect();
+    state.p_WB.z -= base_drop_m;
+    for _ in 0..50 {
+        model
+            .update(&mut data, &state.p_WB, &state.R_WB, &state.q)
+            .unwrap();
+        for l in Leg::ALL {
+            let e = targets[l.index()] - data.foot_position(l);
+            let dq = data.foot_jacobian(l).try_inverse().unwrap() * e;
+            for k in 0..3 {
+                state.q[3 * l.index() + k] += dq[k];
+            }
+        }
+    }
+    model
+        .update(&mut data, &state.p_WB, &state.R_WB, &state.q)
+        .unwrap();
+    for l in Leg::ALL {
+        assert!((data.foot_position(l) - targets[l.index()]).norm() < 1e-8);
+        for k in 0..3 {
+            let j = &model.leg(l).joints[k];
+            let v = state.q[3 * l.index() + k];
+            assert!(v >= j.lower_rad && v <= j.upper_rad, "{l:?} joint {k}: {v}");
+        }
+    }
+    state
+}
+
+/// A centre-of-mass shift never asks a stance leg for more than `REACH_FRACTION` of its
+/// knee-limited extension. The trunk stands lowered with a foot on lower ground; the body
+/// height over the feet's mean would raise the trunk and put that foot beyond the cap
+/// (checked), and the shift's goal is lowered instead. On the compact robot, whose knee stops 0.92 rad short of
+/// straight, such a foot reached its knee stop and lifted off in a walk (steep field,
+/// seed 1008) before this cap.
+#[test]
+fn a_shift_keeps_a_lower_foot_within_the_legs_reach() {
+    use haptic_foothold::locomotion::REACH_FRACTION;
+    for name in ["quadruped.toml", "compact.toml"] {
+        let (file, model) = robot(name);
+        let s = resolved(&file, &model, Some(0.7));
+        let facts = RobotFacts::of(&model).unwrap();
+        let e = REACH_FRACTION * facts.extension_m;
+        for low in Leg::ALL {
+            // The drop `D` of the foot, and of the base with it (the three other legs bend),
+            // at which the body height over the feet's mean would put the foot at 0.99 of
+            // the extension from its hip: the base rises by 3 D / 4 less than the foot fell.
+            let mut data = model.make_data();
+            let st = standing_state(&model, &s, 0.0);
+            model.update(&mut data, &st.p_WB, &st.R_WB, &st.q).unwrap();
+            let hip = data.joint_pose(low, 1).unwrap().translation.vector;
+            let foot = *data.foot_position(low);
+            let d_xy = (hip - foot).xy().norm();
+            let hip_below_base = st.p_WB.z - hip.z;
+            let want = 0.99 * facts.extension_m;
+            let drop = (4.0 / 3.0)
+                * ((want * want - d_xy * d_xy).sqrt() - (s.gait.body_height_m - hip_below_base));
+            assert!(drop > 0.0, "{name}: {drop}");
+            let mut crawl = new_crawl(&file, &model, Some(0.7));
+            let mut t = 0.0;
+            let mut goal = None;
+            let mut state = lowered_state(&model, &s, drop, low, drop, t);
+            for _ in 0..4000 {
+                t += DT;
+                state.time_s = t;
+                let out = crawl.step(&state).unwrap();
+                if out.phase == PhaseKind::ComShift {
+                    goal = Some((out.trunk.p_WB, out.trunk.R_WB));
+                } else if goal.is_some() {
+                    break;
+                }
+            }
+            let (p_goal, R_goal) = goal.unwrap_or_else(|| panic!("{name}: no shift"));
+            // Every foot within the cap of its hip at the goal (the joints as measured),
+            // and the lowered one beyond it at the body height over the feet's mean.
+            model
+                .update(&mut data, &state.p_WB, &state.R_WB, &state.q)
+                .unwrap();
+            let feet: Vec<Vector3<f64>> =
+                Leg::ALL.iter().map(|&l| *data.foot_position(l)).collect();
+            let X_WB = *data.base_pose();
+            let mean_z = feet.iter().map(|f| f.z).sum::<f64>() / 4.0;
+            let nominal = Vector3::new(p_goal.x, p_goal.y, mean_z + s.gait.body_height_m);
+            let mut worst = 0.0f64;
+            let mut low_nominal = 0.0;
+            for leg in Leg::ALL {
+                let p_BH = X_WB.inverse_transform_point(&nalgebra::Point3::from(
+                    data.joint_pose(leg, 1).unwrap().translation.vector,
+                ));
+                let offset = R_goal * p_BH.coords;
+                worst = worst.max((p_goal + offset - feet[leg.index()]).norm());
+                if leg == low {
+                    low_nominal = (nominal + offset - feet[leg.index()]).norm();
+                }
+            }
+            println!(
+                "{name}, {low:?} {:.1} mm lower: largest hip-to-foot {worst:.4} m at the goal \
+                 (z {:.4} m), {low_nominal:.4} m at the body height alone (z {:.4} m), cap {e:.4} m",
+                1e3 * drop,
+                p_goal.z,
+                nominal.z
+            );
+            assert!(worst <= e + 1e-6, "{name} {low:?}: {worst} > {e}");
+            assert!(low_nominal > e, "{name} {low:?}: {low_nominal}");
+        }
+    }
+}
+
+/// The centre-of-mass shift's trunk target carries its own velocity and the force of its
+/// acceleration (`TrunkTarget::v_WB`, `wrench_ff`): the finite differences of its position
+/// over the shift, and nothing once it is done. Without them the trunk PD lags a moving
+/// target by `kd / kp` times its speed (0.1 s): on the steep field the compact robot's
+/// trunk still moved at 0.2 m/s, 2 cm short of its goal, when the next leg lifted.
+#[test]
+fn the_shift_feeds_its_velocity_and_acceleration_forward() {
+    for name in ["quadruped.toml", "compact.toml"] {
+        let (file, model) = robot(name);
+        let s = resolved(&file, &model, Some(0.7));
+        let mut crawl = new_crawl(&file, &model, Some(0.7));
+        let m = model.total_mass();
+        let mut t = 0.0;
+        let mut shift = Vec::new();
+        let mut after = None;
+        for _ in 0..4000 {
+            t += DT;
+            let out = crawl.step(&standing_state(&model, &s, t)).unwrap();
+            if out.phase == PhaseKind::ComShift {
+                shift.push(out.trunk);
+            } else if !shift.is_empty() {
+                after = Some(out.trunk);
+                break;
+            }
+        }
+        assert!(shift.len() > 100, "{name}: {} shift ticks", shift.len());
+        let moved = (shift[shift.len() - 1].p_WB - shift[0].p_WB).norm();
+        assert!(moved > 0.01, "{name}: moved {moved}");
+        let (mut worst_v, mut worst_f, mut peak_v) = (0.0f64, 0.0f64, 0.0f64);
+        for k in 1..shift.len() - 1 {
+            let v = (shift[k + 1].p_WB - shift[k - 1].p_WB) / (2.0 * DT);
+            let a = (shift[k + 1].p_WB - 2.0 * shift[k].p_WB + shift[k - 1].p_WB) / (DT * DT);
+            worst_v = worst_v.max((shift[k].v_WB - v).norm());
+            worst_f = worst_f.max((shift[k].wrench_ff.fixed_rows::<3>(0) - a * m).norm());
+            peak_v = peak_v.max(v.norm());
+        }
+        assert!(peak_v > 0.02, "{name}: peak speed {peak_v}");
+        // Central differences of a cubic: exact for the velocity up to O(DT²) of the
+        // jerk, for the acceleration to O(DT²) of its (zero) fourth derivative.
+        assert!(worst_v < 1e-3 * peak_v, "{name}: velocity off by {worst_v}");
+        assert!(
+            worst_f < 1e-3 * m * peak_v / s.gait.com_shift_s,
+            "{name}: force off by {worst_f}"
+        );
+        let after = after.unwrap();
+        assert_eq!(after.v_WB, Vector3::zeros(), "{name}");
+        assert_eq!(after.wrench_ff, Vector6::zeros(), "{name}");
+    }
+}

@@ -499,6 +499,16 @@ impl KnownSearch {
 /// it would slide in stance too.
 pub const PRESS_CONE_FRACTION: f64 = 0.8;
 
+/// The fraction of the legs' knee-limited extension
+/// ([`super::geometry::RobotFacts::extension_m`]) that a centre-of-mass shift's trunk goal
+/// leaves each stance foot at most from its hip flexion joint: the goal is lowered where a
+/// foot stands lower than the body height reaches. With equal thigh and shank, 0.97 keeps
+/// the knee 0.49 rad from straight, and the compact robot's knee 0.11 rad from its stop
+/// (0.92 rad from straight). Without the cap, on the steep field (compact robot, seed
+/// 1008) a front stance foot a tile lower than the others reached its knee stop as the
+/// trunk shifted forward, lifted off under a 46 N command, and the robot fell.
+pub const REACH_FRACTION: f64 = 0.97;
+
 /// The haptic crawl: stepped once per control tick with one [`RobotState`], it returns
 /// the joint torques and the events of the tick.
 #[derive(Debug)]
@@ -512,6 +522,8 @@ pub struct HapticCrawl {
     /// The landing foot's force observer (started when the descent starts).
     landing_observer: LegForceObserver,
     data: RobotData,
+    /// [`REACH_FRACTION`] of the legs' knee-limited extension, m.
+    max_hip_to_foot_m: f64,
     legs: [LegCommand; 4],
     trunk: Option<TrunkTarget>,
     phase: Phase,
@@ -558,6 +570,8 @@ impl HapticCrawl {
         let detector = ContactDetector::new(settings.explorer.detector)?;
         let landing_observer = LegForceObserver::new(Leg::LeftFront, settings.probe.observer)?;
         let legs = [LegCommand::Stance(start_cone); 4];
+        let max_hip_to_foot_m =
+            REACH_FRACTION * super::geometry::RobotFacts::of(model)?.extension_m;
         Ok(Self {
             model: model.clone(),
             controller,
@@ -566,6 +580,7 @@ impl HapticCrawl {
             detector,
             landing_observer,
             data: model.make_data(),
+            max_hip_to_foot_m,
             legs,
             trunk: None,
             phase: Phase::Settle { t0: None },
@@ -779,6 +794,36 @@ impl HapticCrawl {
         std::array::from_fn(|i| *self.data.foot_position(Leg::ALL[i]))
     }
 
+    /// The highest base height (world z, m) with the base at `xy_W` (m) and orientation
+    /// `R_WB` at which every foot of `feet` (centres, world, m) is within
+    /// [`REACH_FRACTION`] of the legs' extension of its hip flexion joint (the joints
+    /// where they are now, in the base frame). `+∞` when no foot limits it; a foot
+    /// farther than that horizontally is left out (no height reaches it).
+    fn reachable_height(
+        &self,
+        xy_W: &Vector2<f64>,
+        R_WB: &UnitQuaternion<f64>,
+        feet: &[Vector3<f64>; 4],
+    ) -> f64 {
+        let X_WB = self.data.base_pose();
+        let e = self.max_hip_to_foot_m;
+        let mut z = f64::INFINITY;
+        for leg in Leg::ALL {
+            let Some(X_WH) = self.data.joint_pose(leg, 1) else {
+                continue;
+            };
+            let p_BH =
+                X_WB.inverse_transform_point(&nalgebra::Point3::from(X_WH.translation.vector));
+            let offset = R_WB * p_BH.coords;
+            let foot = feet[leg.index()];
+            let d2 = (xy_W + offset.xy() - foot.xy()).norm_squared();
+            if d2 < e * e {
+                z = z.min(foot.z + (e * e - d2).sqrt() - offset.z);
+            }
+        }
+        z
+    }
+
     /// The extra distance of the centre of mass from the support triangle's edges, m,
     /// that gives each of the three support feet (all but `lifted`, at the corners `tri`,
     /// x-y) the normal force its cone's apex offset needs
@@ -936,11 +981,29 @@ impl HapticCrawl {
                 r0,
                 r1,
             } => {
-                let u = ((t - t0) / self.settings.gait.com_shift_s).clamp(0.0, 1.0);
+                let duration = self.settings.gait.com_shift_s;
+                let u = ((t - t0) / duration).clamp(0.0, 1.0);
                 let h = u * u * (3.0 - 2.0 * u);
+                // The smoothstep's rate and acceleration, 1/s and 1/s² (zero once done).
+                let (dh, ddh) = if u < 1.0 {
+                    (
+                        6.0 * u * (1.0 - u) / duration,
+                        6.0 * (1.0 - 2.0 * u) / (duration * duration),
+                    )
+                } else {
+                    (0.0, 0.0)
+                };
+                let mass = self.model.total_mass();
                 if let Some(trunk) = &mut self.trunk {
                     trunk.p_WB = start + (goal - start) * h;
                     trunk.R_WB = r0.slerp(&r1, h);
+                    // The motion's velocity and the force of its acceleration as
+                    // feed-forward, so that the trunk follows the shift instead of lagging
+                    // it by the PD's `kd / kp` times its speed.
+                    trunk.v_WB = (goal - start) * dh;
+                    trunk.w_WB = (r1 * r0.inverse()).scaled_axis() * dh;
+                    let f = (goal - start) * (mass * ddh);
+                    trunk.wrench_ff = nalgebra::Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
                 }
                 if u >= 1.0 {
                     let current = self.current_step()?;
@@ -1291,7 +1354,8 @@ impl HapticCrawl {
             }
         };
         // The centre of mass over the three feet other than the step's leg (as little as
-        // the margin requires, from the feet's centre), the trunk at its height over them.
+        // the margin requires, from the feet's centre), the trunk at its height over them,
+        // lowered where a foot would be out of the legs' reach (`REACH_FRACTION`).
         let feet = self.feet();
         let mut tri = [Vector2::zeros(); 3];
         for (slot, l) in tri
@@ -1320,17 +1384,20 @@ impl HapticCrawl {
         let trunk = self
             .trunk
             .unwrap_or(TrunkTarget::hold(state.p_WB, state.R_WB));
-        let goal = Vector3::new(
+        let r1 = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), step.yaw_rad);
+        let goal_xy = Vector2::new(
             state.p_WB.x + target.x - com.x,
             state.p_WB.y + target.y - com.y,
-            centre.z + self.settings.gait.body_height_m,
         );
+        let height = (centre.z + self.settings.gait.body_height_m)
+            .min(self.reachable_height(&goal_xy, &r1, &feet));
+        let goal = Vector3::new(goal_xy.x, goal_xy.y, height);
         self.phase = Phase::ComShift {
             t0: state.time_s,
             start: trunk.p_WB,
             goal,
             r0: trunk.R_WB,
-            r1: UnitQuaternion::from_axis_angle(&Vector3::z_axis(), step.yaw_rad),
+            r1,
         };
         let origin = match self.legs[step.leg.index()] {
             LegCommand::Stance(cone) => Some((*self.data.foot_position(step.leg), cone)),

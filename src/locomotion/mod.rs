@@ -25,7 +25,7 @@ pub mod settings;
 
 pub use crawl::{
     Event, Fault, FootholdDecision, FootholdRecord, HapticCrawl, MAX_EVENTS_PER_TICK, PhaseKind,
-    StopReason, TickOutput,
+    REACH_FRACTION, StopReason, TickOutput,
 };
 pub use error::LocomotionError;
 pub use geometry::{RobotFacts, stance_size};

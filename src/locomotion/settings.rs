@@ -80,7 +80,8 @@ pub struct GaitSettings {
     pub max_landing_offset_m: Option<f64>,
     /// Swing damping, N·s/m. Derived: 60 N·s/m scaled by the mass ratio.
     pub swing_damping_nspm: Option<f64>,
-    /// Time to move the centre of mass before a lift, s. Default 0.6.
+    /// Time to move the centre of mass before a lift, s: a smoothstep of the trunk target
+    /// whose velocity and acceleration (times the mass) are fed forward. Default 0.6.
     pub com_shift_s: f64,
     /// Mean speed of a swing, m/s. Default 0.6.
     pub swing_speed_mps: f64,

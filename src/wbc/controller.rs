@@ -375,17 +375,22 @@ impl Controller {
         &self.tau_max
     }
 
-    /// The momentum rate of `leg`'s bodies (world; force, then moment about the robot's
-    /// centre of mass) under joint torques `tau_F` beyond gravity compensation, base held
-    /// still: see [`ControllerSettings::swing_reaction_feedforward`]. Zero if the leg's
-    /// mass matrix is singular (a massless leg).
-    fn swing_reaction(&self, leg: Leg, tau_F: &Vector3<f64>) -> Vector6<f64> {
+    /// The momentum matrices of `leg` at this tick's joint angles.
+    fn leg_momentum(&self, leg: Leg) -> super::LegMomentum {
         let q_leg = self
             .data
             .joint_angles()
             .fixed_rows::<3>(3 * leg.index())
             .into_owned();
-        let m = self.model.leg_momentum(leg, &q_leg);
+        self.model.leg_momentum(leg, &q_leg)
+    }
+
+    /// The momentum rate of `leg`'s bodies (world; force, then moment about the robot's
+    /// centre of mass) under joint torques `tau_F` beyond gravity compensation, base held
+    /// still: see [`ControllerSettings::swing_reaction_feedforward`]. Zero if the leg's
+    /// mass matrix is singular (a massless leg).
+    fn swing_reaction(&self, leg: Leg, tau_F: &Vector3<f64>) -> Vector6<f64> {
+        let m = self.leg_momentum(leg);
         let Some(chol) = m.mass_matrix.cholesky() else {
             return Vector6::zeros();
         };
@@ -413,12 +418,7 @@ impl Controller {
         let Some(J_inv) = J.try_inverse() else {
             return Vector3::zeros();
         };
-        let q_leg = self
-            .data
-            .joint_angles()
-            .fixed_rows::<3>(3 * leg.index())
-            .into_owned();
-        let m = self.model.leg_momentum(leg, &q_leg);
+        let m = self.leg_momentum(leg);
         let a_B = self.data.base_pose().rotation.inverse() * a_W;
         let qdd = -(J_inv * a_W);
         m.mass_matrix * qdd + m.linear.transpose() * a_B

@@ -411,11 +411,11 @@ impl Controller {
     /// singular (a straight leg).
     fn stance_inertia(&self, leg: Leg, a_W: &Vector3<f64>) -> Vector3<f64> {
         let J = self.data.foot_jacobian(leg);
-        let scale = J.norm().max(1e-9);
-        if J.determinant().abs() < 1e-6 * scale * scale * scale {
-            return Vector3::zeros();
-        }
-        let Some(J_inv) = J.try_inverse() else {
+        let scale = J.norm();
+        let Some(J_inv) = J
+            .try_inverse()
+            .filter(|_| J.determinant().abs() >= 1e-6 * scale * scale * scale)
+        else {
             return Vector3::zeros();
         };
         let m = self.leg_momentum(leg);
@@ -513,12 +513,9 @@ impl Controller {
         }
         let input = &state;
         let mut wrench_des = self.trunk_wrench(input, trunk);
-        // The trunk's acceleration the PD asks for (before the swing legs' reactions, which
-        // the stance supplies without accelerating the trunk); corrected below by what the
-        // SOCP could not produce.
-        let a_trunk_W = (wrench_des.fixed_rows::<3>(0).into_owned()
-            - Vector3::z() * (self.model.total_mass() * STANDARD_GRAVITY))
-            / self.model.total_mass();
+        // The PD's force, before the swing legs' reactions are added (the stance supplies
+        // those without accelerating the trunk).
+        let pd_force_W = wrench_des.fixed_rows::<3>(0).into_owned();
         let mut tau = SVector::<f64, 12>::zeros();
         let mut contacts = [None; 4];
         let mut external = [None; 4];
@@ -620,16 +617,21 @@ impl Controller {
             None
         };
         if let Some(sol) = &forces {
-            // The trunk's acceleration the solved forces give: the PD's request plus the
-            // part of the desired force the SOCP could not produce.
-            let produced: Vector3<f64> = Leg::ALL
-                .iter()
-                .filter(|l| contacts[l.index()].is_some())
-                .map(|&l| *sol.force(l))
-                .chain(ext_list[..n_ext].iter().map(|e| e.f_W))
-                .sum();
-            let a_trunk_W =
-                a_trunk_W + (produced - wrench_des.fixed_rows::<3>(0)) / self.model.total_mass();
+            // The trunk's acceleration the solved forces give: the ground's total force
+            // less the swing legs' reactions and gravity, over the mass.
+            let a_trunk_W = if self.settings.stance_inertia_feedforward {
+                let produced: Vector3<f64> = Leg::ALL
+                    .iter()
+                    .filter(|l| contacts[l.index()].is_some())
+                    .map(|&l| *sol.force(l))
+                    .chain(ext_list[..n_ext].iter().map(|e| e.f_W))
+                    .sum();
+                let m = self.model.total_mass();
+                let reactions = wrench_des.fixed_rows::<3>(0) - pd_force_W;
+                Some((produced - reactions - Vector3::z() * (m * STANDARD_GRAVITY)) / m)
+            } else {
+                None
+            };
             for leg in Leg::ALL {
                 let i = leg.index();
                 if let Some(contact) = &contacts[i] {
@@ -640,8 +642,8 @@ impl Controller {
                     let moment = lever.cross(f);
                     let mut tau_leg = -(self.data.foot_jacobian(leg).transpose() * f)
                         + self.data.gravity_torques(leg);
-                    if self.settings.stance_inertia_feedforward {
-                        tau_leg += self.stance_inertia(leg, &a_trunk_W);
+                    if let Some(a_W) = &a_trunk_W {
+                        tau_leg += self.stance_inertia(leg, a_W);
                     }
                     for k in 0..3 {
                         if let Some(X_WJ) = self.data.joint_pose(leg, k) {

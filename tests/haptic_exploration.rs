@@ -139,3 +139,30 @@ fn results_do_not_depend_on_the_thread_count() {
         NormalCriterion::paper()
     );
 }
+
+/// `run_trials` simulates noise-off specs that differ only in their seed once: that is
+/// right only if such a trial does not depend on its seed. Two noise-off trials with
+/// different seeds, each run on its own, agree to the bit; with the noise on they do not;
+/// and the runner's shared results equal the trials run alone.
+#[test]
+fn a_noise_off_trial_does_not_depend_on_its_seed() {
+    use haptic_foothold::sim::run_exploration_trial;
+    let model = RobotModel::quadruped().unwrap();
+    let settings = TrialSettings::default();
+    let site = ProbeSite {
+        inclination_rad: 0.2,
+        direction_rad: 2.0,
+        mu: 0.5,
+    };
+    let alone = |noise: bool, seed: u64| {
+        run_exploration_trial(&model, &site, &settings, noise, seed).unwrap()
+    };
+    let (off_a, off_b) = (alone(false, 3), alone(false, 4));
+    assert_eq!(off_a, off_b);
+    assert_ne!(alone(true, 3), alone(true, 4));
+    let mut quiet = spec(0.2, 2.0, 0.5, sim_explorer_settings().friction, 3);
+    quiet.noise = false;
+    let other_seed = TrialSpec { seed: 9, ..quiet };
+    let shared = run(&[quiet, other_seed]);
+    assert_eq!(shared, vec![off_a.clone(), off_a]);
+}

@@ -17,7 +17,9 @@ use super::sensors::SensorNoiseSettings;
 use super::stand::StandingSettings;
 use super::terrain::{TerrainSettings, TileSpec};
 use super::world::{PhysicsSettings, SimSettings, SimWorld};
-use crate::estimation::{ExplorerSettings, FootholdEstimate, FrictionCone, SlideOutcome};
+use crate::estimation::{
+    ExplorerSettings, FootholdEstimate, FrictionCone, FrictionStrategy, SlideOutcome,
+};
 use crate::locomotion::settings::{scale_controller, scale_explorer, scale_probe};
 use crate::locomotion::{GaitOverrides, LocomotionSettings, ProbeDriver, ProbeSettings};
 use crate::planning::{SwingTrajectory, support_point};
@@ -496,7 +498,13 @@ impl TrialSpec {
 
 /// Runs independent trials in parallel (rayon); each is seeded by its own spec, so the
 /// results, returned in the order of `specs`, do not depend on the number of threads.
-/// `done` is called once per finished trial (e.g. to advance a progress bar).
+/// `done` is called once per spec as its trial finishes (e.g. to advance a progress bar).
+///
+/// A trial with the noise off does not depend on its seed (the seed only drives the
+/// sensor noise; `tests/haptic_exploration.rs` checks that two such trials agree to the
+/// bit), so specs that differ only in the seed of a noise-off trial are simulated once
+/// and share the result. paper_eval's friction rows are of that kind: flat tiles, one per
+/// `mu*`, ten trials each, so its noise-off friction rows cost a tenth.
 pub fn run_trials(
     model: &RobotModel,
     specs: &[TrialSpec],
@@ -504,13 +512,49 @@ pub fn run_trials(
     done: &(dyn Fn() + Sync),
 ) -> Vec<Result<ExplorationResult>> {
     use rayon::prelude::*;
-    specs
+    // What a trial's result depends on: the seed only with the noise on.
+    let canonical = |s: &TrialSpec| TrialSpec {
+        seed: if s.noise { s.seed } else { 0 },
+        ..*s
+    };
+    let mut unique: Vec<TrialSpec> = Vec::new();
+    let mut copies: Vec<usize> = Vec::new();
+    let index: Vec<usize> = specs
+        .iter()
+        .map(|s| {
+            let c = canonical(s);
+            match unique.iter().position(|u| *u == c) {
+                Some(k) => {
+                    copies[k] += 1;
+                    k
+                }
+                None => {
+                    unique.push(c);
+                    copies.push(1);
+                    unique.len() - 1
+                }
+            }
+        })
+        .collect();
+    // The long trials first, one trial per task, so that no thread is left with a long
+    // one at the end: the paper's friction schedule slides ~120 times (~25 s simulated),
+    // every other trial takes 3-6 s. (paper_eval's full run: 1.82 of 2 cores busy in
+    // spec order.)
+    let mut order: Vec<usize> = (0..unique.len()).collect();
+    order.sort_by_key(|&k| !matches!(unique[k].strategy, FrictionStrategy::Paper(_)));
+    let mut results: Vec<(usize, Result<ExplorationResult>)> = order
         .par_iter()
-        .map(|spec| {
+        .with_max_len(1)
+        .map(|&k| {
+            let spec = &unique[k];
             let settings = spec.trial_settings(base);
             let r = run_exploration_trial(model, &spec.site, &settings, spec.noise, spec.seed);
-            done();
-            r
+            for _ in 0..copies[k] {
+                done();
+            }
+            (k, r)
         })
-        .collect()
+        .collect();
+    results.sort_by_key(|(k, _)| *k);
+    index.iter().map(|&k| results[k].1.clone()).collect()
 }

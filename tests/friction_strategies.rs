@@ -66,10 +66,14 @@ fn both_strategies_are_conservative_and_bisection_needs_fewer_slides() {
         bisection.slides_mean,
         paper.slides_mean
     );
-    // Conservative but not useless: within a few hundredths of the truth on average.
+    // Conservative but not useless: on average within the stop's width (`tolerance`) and
+    // the likelihood's creep band (`creep_fraction` of mu*, here at the mean mu* 0.6) of
+    // the truth.
+    let b = BisectionFriction::default();
+    let bound = b.tolerance + b.creep_fraction * 0.6;
     assert!(
-        bisection.abs_err_mean < 0.04,
-        "bisection error {}",
+        bisection.abs_err_mean < bound,
+        "bisection error {} against {bound}",
         bisection.abs_err_mean
     );
     assert!(
@@ -115,6 +119,7 @@ fn bisection_posterior_brackets_the_truth_without_noise() {
         false_stick: 0.0,
         ..Default::default()
     });
+    let b = BisectionFriction::default();
     for mu_true in [0.15, 0.33, 0.61, 0.97, 1.05] {
         let mut est = FrictionEstimator::new(&s).unwrap();
         while !est.is_done() {
@@ -123,11 +128,16 @@ fn bisection_posterior_brackets_the_truth_without_noise() {
         }
         let e = est.estimate();
         assert!(e.converged);
+        // How far below: the stop leaves the reported quantile up to `tolerance` under the
+        // median, and the likelihood keeps the median from resolving mu* closer than its
+        // creep band (a slide up to `creep_fraction` over mu* may read stuck) widened by
+        // two standard deviations of the ratio (`ratio_sigma`).
+        let gap = b.tolerance + (b.creep_fraction + 2.0 * b.ratio_sigma) * mu_true;
         assert!(
-            e.mu <= mu_true && mu_true - e.mu < 0.05,
-            "mu* {mu_true}: {e:?}"
+            e.mu <= mu_true && mu_true - e.mu < gap,
+            "mu* {mu_true}: {e:?}, allowed gap {gap}"
         );
-        assert!(e.confidence >= 0.95 - 1e-9);
+        assert!(e.confidence >= b.confidence - 1e-9);
         assert!(e.slides <= 12, "{} slides", e.slides);
     }
     // A coefficient above the prior's range is reported conservatively, at most mu_hi.

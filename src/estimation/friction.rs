@@ -85,9 +85,20 @@ pub struct BisectionFriction {
     pub creep_fraction: f64,
     /// Posterior quantile probed next, in (0, 1). Default 0.5 (bisection).
     pub probe_quantile: f64,
-    /// `P(mu* >= mu_est)` to guarantee, in (0.5, 1). Default 0.95.
+    /// `P(mu* >= mu_est)` to guarantee, in (0.5, 1). Default 0.99.
+    ///
+    /// A calibrated posterior puts `mu_est` above `mu*` in `1 - confidence` of the
+    /// footholds. The walk's bar is ≥ 98 % conservative over its ~70–100 stance
+    /// footholds per walk: at 0.95 the expected 5 % tail fails it by design (measured: 94.0
+    /// and 97.3 % at three times the sensor noise, 99.4 % at the default), at 0.99 the
+    /// tail is 1 %, two binomial standard deviations inside the bar for 700 footholds.
     pub confidence: f64,
-    /// Stop when `median - mu_est` is at most this. Default 0.02.
+    /// Stop when `median - mu_est` is at most this. Default 0.0283.
+    ///
+    /// It is the former 0.02 at confidence 0.95 scaled by `z(0.99) / z(0.95)` = 2.326 /
+    /// 1.645: the same posterior width at the stop (a posterior standard deviation of
+    /// 0.0122 when it is near normal), so the number of slides stays what it was and only
+    /// the reported quantile moves down, by about 0.0083.
     pub tolerance: f64,
     /// Give up after this many slides. Default 40.
     pub max_slides: u32,
@@ -104,8 +115,8 @@ impl Default for BisectionFriction {
             false_stick: 0.024,
             creep_fraction: 0.03,
             probe_quantile: 0.5,
-            confidence: 0.95,
-            tolerance: 0.02,
+            confidence: 0.99,
+            tolerance: 0.0283,
             max_slides: 40,
         }
     }

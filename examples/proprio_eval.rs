@@ -123,6 +123,15 @@ struct SlideRecord {
     extra_sigma: f64,
     /// The creep model's final displacement at the true excess, m (0 for a stick).
     model_final_m: f64,
+    /// The slide's direction, world (unit).
+    direction_world: Vector3<f64>,
+    /// The explorer's normal during the slide, world (unit).
+    normal_guess_world: Vector3<f64>,
+    /// The true normal's tilt from the explorer's toward the slide direction, rad:
+    /// `atan2(n*·d, n*·n̂)`; the slide's true ratio is `tan(atan(ratio) + tilt)`.
+    true_tilt_rad: f64,
+    /// `1 − mu* / tan(atan(ratio) + true_tilt_rad)`: the excess about the true normal.
+    true_excess: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -299,6 +308,11 @@ impl SimObserver for Watch {
                             1.0 - self.mu_true / o.ratio,
                         )
                         .1,
+                    direction_world: dir,
+                    normal_guess_world: explorer.normal_guess(),
+                    // Set after the trial, against the tile's normal.
+                    true_tilt_rad: f64::NAN,
+                    true_excess: f64::NAN,
                 });
             }
         }
@@ -473,6 +487,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             // centre with its normal.
             for (t, c) in watch.touches.iter_mut().zip(&watch.contacts) {
                 t.offset_m = r.normal_true_W.dot(&(c - r.surface_point_W)) - watch.radius;
+            }
+            for s in watch.slides.iter_mut() {
+                let n = r.normal_true_W;
+                s.true_tilt_rad = n
+                    .dot(&s.direction_world)
+                    .atan2(n.dot(&s.normal_guess_world));
+                s.true_excess = 1.0 - s.mu_true / (s.ratio.atan() + s.true_tilt_rad).tan();
             }
             Ok(TrialRecord {
                 robot: name.clone(),

@@ -3,6 +3,7 @@
 use haptic_foothold::estimation::synthetic::{SlipOracle, friction_trial};
 use haptic_foothold::estimation::{
     BisectionFriction, EstimationError, FrictionEstimator, FrictionStrategy, PaperFriction,
+    SlideLikelihood,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -262,5 +263,171 @@ fn posterior_quantiles_invert_the_tail_probability() {
             assert!(e.quantile(q).is_err());
         }
         assert_eq!(e, before);
+    }
+}
+
+/// One foothold whose estimated normal is off by a fixed tilt `delta` (rad) along the
+/// slide axis: the slides alternate direction and each pushes at `tan(atan m ± delta)`
+/// about the true normal, with a relative ratio error of `ratio_sigma` and a misread of
+/// `misdetection`. Returns the estimate and the slides.
+fn tilted_trial(
+    strategy: &FrictionStrategy,
+    mu_true: f64,
+    delta: f64,
+    tilt_sigma: f64,
+    rng: &mut ChaCha8Rng,
+) -> (f64, u32) {
+    let (ratio_sigma, misdetection) = (0.01, 0.02);
+    let mut est = FrictionEstimator::new(strategy).unwrap();
+    est.set_tilt_sigma(tilt_sigma).unwrap();
+    let mut sign = 1.0;
+    while !est.is_done() {
+        let m = est.next_ratio();
+        let applied = (m.atan() + sign * delta).tan();
+        let eps: f64 = rng.sample(StandardNormal);
+        let mut stuck = applied * (1.0 + ratio_sigma * eps) <= mu_true;
+        if rng.random::<f64>() < misdetection {
+            stuck = !stuck;
+        }
+        let l = SlideLikelihood {
+            creep_fraction: 0.0,
+            extra_sigma: 0.0,
+            direction: sign,
+        };
+        est.observe_slide(stuck, Some(l)).unwrap();
+        sign = -sign;
+    }
+    let e = est.estimate();
+    (e.mu, e.slides)
+}
+
+/// A normal tilted along the slide axis by a draw from the tilt prior (σ_θ = 0.007 rad,
+/// the largest scale of the simulator's fits, `proprio_eval` on both robots at one and
+/// three times the sensor noise: 0.003–0.007): the joint
+/// (mu*, tilt) posterior stays conservative at its stated 0.99 (binomial: 2000 trials,
+/// standard error 0.0022, so ≥ 0.98 is four of them below the target), while the
+/// posterior over mu* alone, told nothing of the tilt, overestimates more often, and the
+/// joint model does not pay for it with many more slides.
+#[test]
+fn bisection_with_the_tilt_model_is_conservative_under_a_tilted_normal() {
+    let tilt_sigma = 0.007;
+    let joint = FrictionStrategy::bisection();
+    let alone = FrictionStrategy::Bisection(BisectionFriction {
+        tilt_nodes: 1,
+        ..Default::default()
+    });
+    let trials = 2000;
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let (mut ok_joint, mut ok_alone) = (0usize, 0usize);
+    let (mut slides_joint, mut slides_alone, mut err_joint) = (0.0, 0.0, 0.0);
+    for _ in 0..trials {
+        let mu_true: f64 = rng.random_range(0.2..=1.0);
+        let delta = tilt_sigma * rng.sample::<f64, _>(StandardNormal);
+        let seed: u64 = rng.random();
+        let (mu_j, n_j) = tilted_trial(
+            &joint,
+            mu_true,
+            delta,
+            tilt_sigma,
+            &mut ChaCha8Rng::seed_from_u64(seed),
+        );
+        let (mu_a, n_a) = tilted_trial(
+            &alone,
+            mu_true,
+            delta,
+            tilt_sigma,
+            &mut ChaCha8Rng::seed_from_u64(seed),
+        );
+        ok_joint += usize::from(mu_j <= mu_true);
+        ok_alone += usize::from(mu_a <= mu_true);
+        slides_joint += n_j as f64;
+        slides_alone += n_a as f64;
+        err_joint += (mu_j - mu_true).abs();
+    }
+    let n = trials as f64;
+    let (frac_j, frac_a) = (ok_joint as f64 / n, ok_alone as f64 / n);
+    let (slides_j, slides_a) = (slides_joint / n, slides_alone / n);
+    assert!(frac_j >= 0.98, "joint conservative {frac_j}");
+    eprintln!(
+        "conservative joint {frac_j} alone {frac_a}, slides {slides_j} {slides_a}, |err| {}",
+        err_joint / n
+    );
+    assert!(frac_j > frac_a, "joint {frac_j} against mu* alone {frac_a}");
+    assert!(err_joint / n <= 0.06, "joint |mu - mu*| {}", err_joint / n);
+    assert!(
+        slides_j <= slides_a + 2.0,
+        "slides joint {slides_j} alone {slides_a}"
+    );
+}
+
+/// With no tilt prior (σ_θ = 0) the joint posterior is the posterior over mu* alone: the
+/// same probes and estimates to rounding.
+#[test]
+fn the_tilt_model_without_a_tilt_is_the_one_dimensional_posterior() {
+    let joint = FrictionStrategy::bisection();
+    let alone = FrictionStrategy::Bisection(BisectionFriction {
+        tilt_nodes: 1,
+        ..Default::default()
+    });
+    for (sigma, direction) in [(0.0, 1.0), (0.0, -1.0), (0.0, 0.0)] {
+        let mut a = FrictionEstimator::new(&joint).unwrap();
+        let mut b = FrictionEstimator::new(&alone).unwrap();
+        a.set_tilt_sigma(sigma).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        while !a.is_done() {
+            assert!((a.next_ratio() - b.next_ratio()).abs() < 1e-9);
+            let stuck = a.next_ratio() * (1.0 + 0.01 * rng.sample::<f64, _>(StandardNormal)) <= 0.6;
+            let l = SlideLikelihood {
+                creep_fraction: 0.0,
+                extra_sigma: 0.0,
+                direction,
+            };
+            a.observe_slide(stuck, Some(l)).unwrap();
+            b.observe_slide(stuck, Some(l)).unwrap();
+        }
+        assert!(b.is_done());
+        assert!((a.estimate().mu - b.estimate().mu).abs() < 1e-9);
+    }
+}
+
+/// A bad tilt prior, a prior set after a slide, a bad direction and a bad node count are
+/// refused, and a refusal leaves the estimator as it was.
+#[test]
+fn bad_tilt_inputs_are_refused_and_change_nothing() {
+    let mut est = FrictionEstimator::new(&FrictionStrategy::bisection()).unwrap();
+    for bad in [f64::NAN, f64::INFINITY, -0.01, 0.6] {
+        assert!(est.set_tilt_sigma(bad).is_err(), "{bad} accepted");
+        assert_eq!(est.tilt_sigma(), 0.0);
+    }
+    est.set_tilt_sigma(0.01).unwrap();
+    let before = est.clone();
+    let l = SlideLikelihood {
+        creep_fraction: 0.0,
+        extra_sigma: 0.0,
+        direction: 2.0,
+    };
+    assert!(matches!(
+        est.observe_slide(true, Some(l)),
+        Err(EstimationError::OutOfRange { .. })
+    ));
+    assert_eq!(est, before);
+    est.observe(true).unwrap();
+    let before = est.clone();
+    assert!(matches!(
+        est.set_tilt_sigma(0.02),
+        Err(EstimationError::WrongPhase { .. })
+    ));
+    assert_eq!(est, before);
+    est.reset();
+    assert_eq!(est.tilt_sigma(), 0.0);
+    for nodes in [0usize, 42] {
+        let s = FrictionStrategy::Bisection(BisectionFriction {
+            tilt_nodes: nodes,
+            ..Default::default()
+        });
+        assert!(
+            FrictionEstimator::new(&s).is_err(),
+            "{nodes} nodes accepted"
+        );
     }
 }

@@ -153,7 +153,14 @@ fn a_creeping_slide_is_not_taken_for_a_stick() {
             r.slides.first()
         );
         let first = r.slides.first().expect("a slide was made");
-        assert!((first.ratio - 0.625).abs() < 1e-6);
+        // The precondition: the probe is 2.4 % over mu* (with the tilt prior the first
+        // probe is the median of the slide's stick limit, 0.625 to within the tilt's
+        // curvature, about 3e-5).
+        assert!(
+            (first.ratio - 0.625).abs() < 1e-3,
+            "first probe {}",
+            first.ratio
+        );
         assert!(
             !first.stuck,
             "the creeping first slide read as stuck: {first:?}"

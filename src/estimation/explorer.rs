@@ -93,7 +93,10 @@ pub struct SlideSettings {
     /// (2, 1 and 1 estimates of 120 against 1, 1 and 0 on the crate's ×1 and ×3 and the
     /// compact ×1 tables, by at most 0.003); with a ratio error of 0.0075 kept, none came
     /// out above, but the mean exploration time of `tests/haptic_exploration.rs` rose to
-    /// 3.01 s against its bar of 3 s.
+    /// 3.01 s against its bar of 3 s. The tilt now enters Bisection's posterior as one
+    /// unknown per foothold, the slides' directions given
+    /// ([`crate::estimation::BisectionFriction::tilt_nodes`], on by default); this flag
+    /// adds it again as independent noise per slide, on top of that.
     pub tilt_in_likelihood: bool,
 }
 
@@ -1181,6 +1184,7 @@ impl Explorer {
             let likelihood = SlideLikelihood {
                 creep_fraction,
                 extra_sigma,
+                direction: self.slide_sign,
             };
             let ratio = mu_k;
             self.friction.observe_slide(stuck, Some(likelihood))?;
@@ -1200,7 +1204,7 @@ impl Explorer {
                 extra_sigma,
             });
             self.report.slides = self.friction.slides();
-            self.slide_sign = -self.slide_sign;
+            self.slide_sign = self.friction.next_direction();
             if self.friction.is_done() {
                 self.finish(t, None);
                 return Ok(hold(m.position_W));
@@ -1397,6 +1401,19 @@ impl Explorer {
                         return hold(c);
                     }
                     self.slide_home_W = Some(c);
+                    if self.friction.slides() == 0 {
+                        // The joint (mu*, tilt) posterior of the slides (Bisection). A
+                        // finite value in [0, 0.5] before the first slide cannot be
+                        // refused; a non-finite scale (none here) would be the widest.
+                        let sigma = self.slide_tilt_sigma_rad;
+                        let sigma = if sigma.is_finite() {
+                            sigma.clamp(0.0, 0.5)
+                        } else {
+                            0.5
+                        };
+                        let set = self.friction.set_tilt_sigma(sigma);
+                        debug_assert!(set.is_ok());
+                    }
                     self.phase = Phase::Settle {
                         anchor_W: c,
                         t0: t,

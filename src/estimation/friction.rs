@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::error::{EstimationError, Result, in_range, positive};
-use super::stats::{incomplete_beta, normal_cdf};
+use super::stats::{gauss_hermite_normal, incomplete_beta, normal_cdf};
 
 /// The paper's strategy: a linear schedule from `mu_start` down by `step` after each slip,
 /// with a Beta posterior `a += z`, `b += 1 - z` from `a = b = 1`; it stops when
@@ -50,6 +50,18 @@ impl Default for PaperFriction {
 /// the lower quantile `1 - confidence`, so `P(mu* >= mu_est) >= confidence` under the
 /// model.
 /// It stops when the reported value is within `tolerance` of the posterior median.
+///
+/// The posterior is joint over `mu*` and the estimated normal's tilt `δ` along the slide
+/// axis (rad; [`FrictionEstimator::set_tilt_sigma`] gives its prior, `N(0, σ_θ²)`, on
+/// `tilt_nodes` Gauss–Hermite nodes). A slide of sign `s` along that axis at ratio `m`
+/// about the estimated normal pushes at `tan(atan m + s δ)` about the true one, so it
+/// sticks iff `m <= tan(atan mu* − s δ)`: the likelihood above with `mu*` replaced by
+/// that. A tilt is fixed over a foothold's slides, so the slides that alternate direction
+/// see it once each way; the reported value is a quantile of the `mu*` marginal. With a
+/// tilt prior the probe is the `probe_quantile` of the stick limit
+/// `tan(atan mu* − s δ)` of the next slide's direction `s`
+/// ([`FrictionEstimator::next_direction`]): each direction's limit is bisected, where
+/// the median of `mu*` alone would sit between the two limits and learn nothing more.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BisectionFriction {
@@ -102,6 +114,11 @@ pub struct BisectionFriction {
     pub tolerance: f64,
     /// Give up after this many slides. Default 40.
     pub max_slides: u32,
+    /// Gauss–Hermite nodes of the tilt prior (1 to 41; 1: no tilt model, the posterior
+    /// over `mu*` alone). Default 9: exact for the prior's moments to order 17, nodes out
+    /// to ±4.5 `σ_θ`; an update then costs `grid_cells × tilt_nodes` normal CDFs (about
+    /// 4 000, well under a millisecond, once per slide).
+    pub tilt_nodes: usize,
 }
 
 impl Default for BisectionFriction {
@@ -118,6 +135,7 @@ impl Default for BisectionFriction {
             confidence: 0.99,
             tolerance: 0.0283,
             max_slides: 40,
+            tilt_nodes: 9,
         }
     }
 }
@@ -200,6 +218,13 @@ impl FrictionStrategy {
                 in_range("confidence", b.confidence, 0.5, 1.0 - 1e-9, "[0.5, 1)")?;
                 positive("tolerance", b.tolerance)?;
                 count("max_slides", b.max_slides)?;
+                if !(1..=41).contains(&b.tilt_nodes) {
+                    return Err(EstimationError::OutOfRange {
+                        what: "tilt_nodes",
+                        value: b.tilt_nodes as f64,
+                        allowed: "[1, 41]",
+                    });
+                }
             }
         }
         Ok(())
@@ -222,7 +247,8 @@ fn count(what: &'static str, n: u32) -> Result<()> {
 /// `P(z = 1 | mu*) = q + (1 - p - q) Phi(((1 + c) mu*/m - 1) / sigma)` with
 /// `sigma² = ratio_sigma² + extra_sigma²`: a slide pushed less than the fraction `c` above
 /// `mu*` travels too little in its time to read as a slip, and the detector's own noise
-/// blurs that edge by `extra_sigma` (relative).
+/// blurs that edge by `extra_sigma` (relative). `direction` is the slide's sign along the
+/// axis of the tilt prior ([`FrictionEstimator::set_tilt_sigma`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SlideLikelihood {
     /// Relative excess `c` of the ratio over `mu*` below which the slide reads as stuck,
@@ -230,6 +256,9 @@ pub struct SlideLikelihood {
     pub creep_fraction: f64,
     /// Relative standard deviation of that edge from the detector's noise, in [0, 1].
     pub extra_sigma: f64,
+    /// The slide's direction along the tilt prior's axis, in [-1, 1]: +1 along it, −1
+    /// against it, 0 when the tilt does not apply (the slide tells nothing about it).
+    pub direction: f64,
 }
 
 impl SlideLikelihood {
@@ -240,6 +269,7 @@ impl SlideLikelihood {
     pub fn validate(&self) -> Result<()> {
         in_range("creep_fraction", self.creep_fraction, 0.0, 1.0, "[0, 1]")?;
         in_range("extra_sigma", self.extra_sigma, 0.0, 1.0, "[0, 1]")?;
+        in_range("direction", self.direction, -1.0, 1.0, "[-1, 1]")?;
         Ok(())
     }
 }
@@ -266,15 +296,30 @@ struct PaperState {
     mu_k: f64,
     a: f64,
     b: f64,
+    /// The next slide's direction (+1 or −1; it alternates as the slides say).
+    direction: f64,
 }
 
-/// State of the bisection strategy: log-posterior weights at grid-cell centres.
+/// State of the bisection strategy: log-posterior weights at grid-cell centres × tilt
+/// nodes (`log_weights[i * nodes + j]`: cell `i`, node `j`).
 #[derive(Debug, Clone, PartialEq)]
 struct BisectionState {
     settings: BisectionFriction,
     log_weights: Vec<f64>,
+    /// The `mu*` marginal's cumulative distribution at the cell edges.
     cdf: Vec<f64>,
     probe: f64,
+    /// Standard-normal Gauss–Hermite nodes and their log weights.
+    unit_nodes: Vec<f64>,
+    log_prior: Vec<f64>,
+    /// `tan δ_j` at the current tilt prior's nodes.
+    tilt_tan: Vec<f64>,
+    tilt_sigma_rad: f64,
+    /// Per tilt node, the cumulative weights over the cells (`(grid_cells + 1)` each,
+    /// normalised by the joint total).
+    node_cdf: Vec<f64>,
+    /// The next slide's direction along the tilt axis (+1 or −1).
+    direction: f64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -309,15 +354,23 @@ impl FrictionEstimator {
                 mu_k: p.mu_start,
                 a: 1.0,
                 b: 1.0,
+                direction: 1.0,
             }),
             FrictionStrategy::Bisection(b) => {
+                let (unit_nodes, weights) = gauss_hermite_normal(b.tilt_nodes);
                 let mut state = BisectionState {
                     settings: *b,
-                    log_weights: vec![0.0; b.grid_cells],
+                    log_weights: vec![0.0; b.grid_cells * b.tilt_nodes],
                     cdf: vec![0.0; b.grid_cells + 1],
                     probe: 0.0,
+                    unit_nodes,
+                    log_prior: weights.iter().map(|w| w.max(1e-300).ln()).collect(),
+                    tilt_tan: vec![0.0; b.tilt_nodes],
+                    tilt_sigma_rad: 0.0,
+                    node_cdf: vec![0.0; b.tilt_nodes * (b.grid_cells + 1)],
+                    direction: 1.0,
                 };
-                state.refresh();
+                state.set_tilt(0.0);
                 Inner::Bisection(state)
             }
         };
@@ -329,22 +382,66 @@ impl FrictionEstimator {
         })
     }
 
-    /// Starts over with the prior, keeping the storage (allocates nothing).
+    /// Starts over with the prior, keeping the storage (allocates nothing). The tilt
+    /// prior goes back to none (`σ_θ = 0`): a new foothold has its own normal.
     pub fn reset(&mut self) {
         match &mut self.inner {
             Inner::Paper(p) => {
                 p.mu_k = p.settings.mu_start;
                 p.a = 1.0;
                 p.b = 1.0;
+                p.direction = 1.0;
             }
             Inner::Bisection(b) => {
-                b.log_weights.iter_mut().for_each(|w| *w = 0.0);
-                b.refresh();
+                b.direction = 1.0;
+                b.set_tilt(0.0);
             }
         }
         self.slides = 0;
         self.done = false;
         self.converged = false;
+    }
+
+    /// Sets the prior of the estimated normal's tilt along the slide axis, `N(0, σ_θ²)`
+    /// with `sigma_rad = σ_θ` (rad, in [0, 0.5]), before the first slide (Bisection; the
+    /// paper's strategy has no tilt model and ignores it). Slides then give their sign
+    /// along that axis in [`SlideLikelihood::direction`]. Allocates nothing.
+    ///
+    /// # Errors
+    /// [`EstimationError::OutOfRange`] or [`EstimationError::NonFinite`] for a bad
+    /// `sigma_rad`; [`EstimationError::WrongPhase`] after a slide (state unchanged in both
+    /// cases).
+    pub fn set_tilt_sigma(&mut self, sigma_rad: f64) -> Result<()> {
+        in_range("tilt sigma_rad", sigma_rad, 0.0, 0.5, "[0, 0.5]")?;
+        if self.slides > 0 || self.done {
+            return Err(EstimationError::WrongPhase {
+                phase: "sliding",
+                action: "set the tilt prior",
+            });
+        }
+        if let Inner::Bisection(b) = &mut self.inner {
+            b.set_tilt(sigma_rad);
+        }
+        Ok(())
+    }
+
+    /// The tilt prior's standard deviation set by [`Self::set_tilt_sigma`], rad (0 for
+    /// none or for the paper's strategy).
+    pub fn tilt_sigma(&self) -> f64 {
+        match &self.inner {
+            Inner::Paper(_) => 0.0,
+            Inner::Bisection(b) => b.tilt_sigma_rad,
+        }
+    }
+
+    /// The next slide's direction along the tilt prior's axis: +1 first, then the
+    /// opposite of the last slide's [`SlideLikelihood::direction`] (the same after a
+    /// slide without one). [`Self::next_ratio`] is the probe for a slide that way.
+    pub fn next_direction(&self) -> f64 {
+        match &self.inner {
+            Inner::Paper(p) => p.direction,
+            Inner::Bisection(b) => b.direction,
+        }
     }
 
     /// The tangential/normal force ratio to apply in the next slide.
@@ -401,6 +498,9 @@ impl FrictionEstimator {
         let z = if stuck { 1.0 } else { 0.0 };
         let (converged, limit) = match &mut self.inner {
             Inner::Paper(p) => {
+                if let Some(l) = likelihood.filter(|l| l.direction != 0.0) {
+                    p.direction = -l.direction.signum();
+                }
                 p.a += z;
                 p.b += 1.0 - z;
                 let at_floor = p.mu_k <= p.settings.mu_min;
@@ -420,8 +520,12 @@ impl FrictionEstimator {
                 let l = likelihood.unwrap_or(SlideLikelihood {
                     creep_fraction: b.settings.creep_fraction,
                     extra_sigma: 0.0,
+                    direction: 0.0,
                 });
                 b.update(b.probe, stuck, &l);
+                if l.direction != 0.0 {
+                    b.direction = -l.direction.signum();
+                }
                 b.refresh();
                 let median = b.quantile(0.5);
                 let lower = b.quantile(1.0 - b.settings.confidence);
@@ -526,38 +630,136 @@ impl BisectionState {
         s.mu_lo + (i as f64 + 0.5) * (s.mu_hi - s.mu_lo) / s.grid_cells as f64
     }
 
+    /// The prior again, with the tilt prior `N(0, sigma_rad²)` on the nodes.
+    fn set_tilt(&mut self, sigma_rad: f64) {
+        self.tilt_sigma_rad = sigma_rad;
+        for (t, x) in self.tilt_tan.iter_mut().zip(&self.unit_nodes) {
+            *t = (sigma_rad * x).tan();
+        }
+        let nodes = self.log_prior.len();
+        for (k, w) in self.log_weights.iter_mut().enumerate() {
+            *w = self.log_prior[k % nodes];
+        }
+        self.refresh();
+    }
+
     fn update(&mut self, ratio: f64, stuck: bool, l: &SlideLikelihood) {
         let s = self.settings;
         let sigma = (s.ratio_sigma * s.ratio_sigma + l.extra_sigma * l.extra_sigma).sqrt();
-        for i in 0..self.log_weights.len() {
-            let mu = self.cell_centre(i);
-            let p_stick = normal_cdf(((1.0 + l.creep_fraction) * mu / ratio - 1.0) / sigma);
+        let log_like = |mu_eff: f64| {
+            let p_stick = normal_cdf(((1.0 + l.creep_fraction) * mu_eff / ratio - 1.0) / sigma);
             // `1 - (p + q)`: with `q = p` exactly the former `1 - 2p` (doubling is exact).
             let p_z1 = s.false_stick + (1.0 - (s.misdetection + s.false_stick)) * p_stick;
             let like = if stuck { p_z1 } else { 1.0 - p_z1 };
-            self.log_weights[i] += like.max(1e-300).ln();
+            like.max(1e-300).ln()
+        };
+        let nodes = self.tilt_tan.len();
+        let tilted = l.direction != 0.0 && self.tilt_sigma_rad > 0.0;
+        for i in 0..s.grid_cells {
+            let mu = self.cell_centre(i);
+            let row = &mut self.log_weights[i * nodes..(i + 1) * nodes];
+            if !tilted {
+                let ll = log_like(mu);
+                row.iter_mut().for_each(|w| *w += ll);
+                continue;
+            }
+            for (w, tan_d) in row.iter_mut().zip(&self.tilt_tan) {
+                // `tan(atan mu − s δ)`; past a right angle the slide cannot slip.
+                let t = l.direction * tan_d;
+                let den = 1.0 + mu * t;
+                let mu_eff = if den > 1e-12 { (mu - t) / den } else { 1e6 };
+                *w += log_like(mu_eff);
+            }
         }
     }
 
-    /// Recomputes the cumulative distribution and the next probe from the weights.
+    /// Recomputes the marginal's cumulative distribution and the next probe from the
+    /// weights.
     fn refresh(&mut self) {
         let max = self
             .log_weights
             .iter()
             .copied()
             .fold(f64::NEG_INFINITY, f64::max);
+        let nodes = self.tilt_tan.len();
+        let cells = self.settings.grid_cells;
         let mut total = 0.0;
         self.cdf[0] = 0.0;
-        for i in 0..self.log_weights.len() {
+        for j in 0..nodes {
+            self.node_cdf[j * (cells + 1)] = 0.0;
+        }
+        for i in 0..cells {
             // Keep the weights bounded so they never underflow over many updates.
-            self.log_weights[i] -= max;
-            total += self.log_weights[i].exp();
+            for (j, w) in self.log_weights[i * nodes..(i + 1) * nodes]
+                .iter_mut()
+                .enumerate()
+            {
+                *w -= max;
+                let e = w.exp();
+                total += e;
+                let k = j * (cells + 1) + i;
+                self.node_cdf[k + 1] = self.node_cdf[k] + e;
+            }
             self.cdf[i + 1] = total;
+        }
+        for c in self.node_cdf.iter_mut() {
+            *c /= total;
         }
         for c in self.cdf.iter_mut() {
             *c /= total;
         }
-        self.probe = self.quantile(self.settings.probe_quantile);
+        self.probe = if self.tilt_sigma_rad > 0.0 {
+            self.limit_quantile(self.settings.probe_quantile, self.direction)
+        } else {
+            self.quantile(self.settings.probe_quantile)
+        };
+    }
+
+    /// The posterior quantile `q` of the stick limit `tan(atan mu* − s δ)` of a slide in
+    /// direction `s`, by bisection of its CDF
+    /// `Σ_j P(mu* <= tan(atan v + s δ_j), node j)` to 1e-6 (at least 1e-3: a probe
+    /// pushes).
+    fn limit_quantile(&self, q: f64, s: f64) -> f64 {
+        let set = &self.settings;
+        let cells = set.grid_cells;
+        let width = (set.mu_hi - set.mu_lo) / cells as f64;
+        let cdf = |v: f64| -> f64 {
+            let mut p = 0.0;
+            for (j, tan_d) in self.tilt_tan.iter().enumerate() {
+                let t = s * tan_d;
+                let den = 1.0 - v * t;
+                let mu = if den > 1e-12 {
+                    (v + t) / den
+                } else {
+                    f64::INFINITY
+                };
+                let node = &self.node_cdf[j * (cells + 1)..(j + 1) * (cells + 1)];
+                p += if mu <= set.mu_lo {
+                    0.0
+                } else if mu >= set.mu_hi {
+                    node[cells]
+                } else {
+                    let x = (mu - set.mu_lo) / width;
+                    let i = (x as usize).min(cells - 1);
+                    node[i] + (x - i as f64) * (node[i + 1] - node[i])
+                };
+            }
+            p
+        };
+        let spread = self.tilt_tan.iter().fold(0.0_f64, |m, t| m.max(t.abs()));
+        let (mut lo, mut hi) = (
+            1e-3_f64,
+            (set.mu_hi + spread) / (1.0 - set.mu_hi * spread).max(1e-3),
+        );
+        while hi - lo > 1e-6 {
+            let mid = 0.5 * (lo + hi);
+            if cdf(mid) < q {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
     }
 
     /// The posterior quantile `q` (piecewise-linear CDF over the grid cells).

@@ -24,9 +24,55 @@ pub(crate) fn normal_cdf(x: f64) -> f64 {
     0.5 * erfc(-x / std::f64::consts::SQRT_2)
 }
 
+/// Gauss–Hermite nodes and weights for the standard normal distribution (`n` points,
+/// `n >= 1`): `Σ w_k f(x_k) ≈ E[f(X)]`, `X ~ N(0, 1)`, exact for polynomials of degree up to
+/// `2n − 1`. Golub–Welsch: the nodes are the eigenvalues of the symmetric tridiagonal
+/// Jacobi matrix of the probabilists' Hermite polynomials (off-diagonal `√k`), the weights
+/// the squared first components of its unit eigenvectors. Returned in ascending order of
+/// node; allocates (call at construction).
+pub(crate) fn gauss_hermite_normal(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = n.max(1);
+    let mut jacobi = nalgebra::DMatrix::<f64>::zeros(n, n);
+    for k in 1..n {
+        let b = (k as f64).sqrt();
+        jacobi[(k - 1, k)] = b;
+        jacobi[(k, k - 1)] = b;
+    }
+    let eig = jacobi.symmetric_eigen();
+    let mut pairs: Vec<(f64, f64)> = (0..n)
+        .map(|k| (eig.eigenvalues[k], eig.eigenvectors[(0, k)].powi(2)))
+        .collect();
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = pairs.iter().map(|p| p.1).sum();
+    let nodes = pairs.iter().map(|p| p.0).collect();
+    let weights = pairs.iter().map(|p| p.1 / total).collect();
+    (nodes, weights)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gauss_hermite_integrates_normal_moments() {
+        for n in [1usize, 2, 5, 9, 11] {
+            let (x, w) = gauss_hermite_normal(n);
+            assert_eq!(x.len(), n);
+            let m = |p: i32| x.iter().zip(&w).map(|(x, w)| w * x.powi(p)).sum::<f64>();
+            assert!((m(0) - 1.0).abs() < 1e-12);
+            assert!(m(1).abs() < 1e-10);
+            if n >= 2 {
+                assert!((m(2) - 1.0).abs() < 1e-10, "n {n}: {}", m(2));
+            }
+            if n >= 3 {
+                assert!((m(4) - 3.0).abs() < 1e-9, "n {n}: {}", m(4));
+            }
+            assert!(x.windows(2).all(|p| p[0] < p[1]));
+        }
+        // The 3-point rule: nodes 0, ±√3, weights 2/3 and 1/6.
+        let (x, w) = gauss_hermite_normal(3);
+        assert!((x[2] - 3f64.sqrt()).abs() < 1e-12 && (w[1] - 2.0 / 3.0).abs() < 1e-12);
+    }
 
     #[test]
     fn student_t_matches_known_values() {

@@ -144,6 +144,8 @@ struct TrialRecord {
     mu_true: f64,
     seed: u64,
     planar: bool,
+    /// Whether the normal criterion was met (false: the touch pattern's last touch ended it).
+    normal_converged: bool,
     failure: Option<String>,
     mu_est: f64,
     slides: u32,
@@ -504,6 +506,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 mu_true: site.mu,
                 seed: job.seed,
                 planar: r.estimate.classification.is_planar(),
+                normal_converged: r.estimate.normal_converged,
                 failure: r.estimate.failure.map(|f| format!("{f:?}")),
                 mu_est: r.estimate.mu,
                 slides: r.estimate.slides,

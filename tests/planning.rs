@@ -320,6 +320,14 @@ fn plugin_rejects_edges_uncertain_and_missing_ground() {
         p.judge(&step, &unsure, &st).unwrap(),
         Decision::Rejected(RejectReason::TooUncertain { .. })
     ));
+    // A normal whose criterion was not met within the touch pattern (an edge's blend,
+    // say) is too uncertain, however small its bound.
+    let mut unconverged = estimate(Vector3::z_axis(), 0.6, 0.02);
+    unconverged.normal_converged = false;
+    assert!(matches!(
+        p.judge(&step, &unconverged, &st).unwrap(),
+        Decision::Rejected(RejectReason::TooUncertain { .. })
+    ));
     let mut missing = estimate(Vector3::z_axis(), 0.6, 0.02);
     missing.failure = Some(ExplorationFailure::NoContact);
     missing.touches = 0;

@@ -72,6 +72,16 @@ pub struct HapticPluginSettings {
     /// Judge with the shrunk coefficients `tan(atan(mu) - delta)` (safe under each
     /// normal's error bound) rather than `mu` itself. Default true.
     pub use_shrunk_cone: bool,
+    /// A foothold whose normal criterion was not met within the touch pattern's
+    /// `max_touches` ([`FootholdEstimate::normal_converged`] false) is too uncertain.
+    /// Default true. Measured (compact robot, every `[sensors]` value ×3, seeds
+    /// 1000–1008 at f4dd220): 5 of 1118 explorations ran to the last touch, every one
+    /// 1.4–2.7 cm from a tile boundary with normal errors of 0.006–0.042 rad; one of
+    /// them, accepted with a blended normal 0.042 rad off, carried the walk's only stance
+    /// slip above 1 mm (1.66 mm). The other 1113 ended before the last touch, and in 64
+    /// `proprio_eval` explorations (seed 41: both robots, ×1 and ×3, flat mu* 0.3 and
+    /// 0.9, 0.3 and 0.5 rad sites) every one met the criterion.
+    pub require_normal_converged: bool,
 }
 
 impl Default for HapticPluginSettings {
@@ -85,6 +95,7 @@ impl Default for HapticPluginSettings {
             friction_margin_rad: 0.03,
             force_error_n: crate::wbc::DEFAULT_FORCE_ERROR_N,
             use_shrunk_cone: true,
+            require_normal_converged: true,
         }
     }
 }
@@ -866,7 +877,9 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
             angle_error_bound_rad: e.angle_error_bound_rad,
             mu_confidence: e.mu_confidence,
         });
-        if e.angle_error_bound_rad > s.max_angle_error_rad || e.mu_confidence < s.min_mu_confidence
+        if e.angle_error_bound_rad > s.max_angle_error_rad
+            || e.mu_confidence < s.min_mu_confidence
+            || (s.require_normal_converged && !e.normal_converged)
         {
             return Ok(uncertain);
         }

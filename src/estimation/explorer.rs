@@ -510,7 +510,9 @@ pub struct FootholdEstimate {
     pub angle_error_bound_rad: f64,
     /// The normal criterion's probability at the end.
     pub normal_probability: f64,
-    /// Whether the normal criterion was met (false: `max_touches` ended it).
+    /// Whether the ring of touches ended on the normal criterion (false: `max_touches`
+    /// ended it). The centre touch's refit, after the ring, updates
+    /// [`Self::normal_probability`] and [`Self::angle_error_bound_rad`] but not this.
     pub normal_converged: bool,
     /// Planar, collinear or non-planar.
     pub classification: Classification,
@@ -1374,7 +1376,13 @@ impl Explorer {
                 );
                 if let Ok(conf) = conf {
                     self.report.normal_probability = conf.probability;
-                    self.report.normal_converged = conf.satisfied;
+                    // The centre touch's refit updates the probability and the bound, not
+                    // how the ring ended (measured: on flat tiles the refit with a point
+                    // at the centroid fell below the criterion in 2 of about 130
+                    // footholds of a walk, a normal then 0.005 rad off).
+                    if self.centre != CentreTouch::Made {
+                        self.report.normal_converged = conf.satisfied;
+                    }
                     self.report.angle_error_bound_rad = conf.angle_error_bound_rad;
                 }
                 if !fit.classification.is_planar() {

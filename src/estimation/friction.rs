@@ -328,9 +328,13 @@ enum Inner {
     Bisection(BisectionState),
 }
 
-/// A friction estimator: ask [`FrictionEstimator::next_ratio`], slide with that
-/// tangential/normal ratio, report the outcome with [`FrictionEstimator::observe`],
-/// until [`FrictionEstimator::is_done`].
+/// A friction estimator: ask [`FrictionEstimator::next_ratio`] (and
+/// [`FrictionEstimator::next_direction`], the side of the slide axis to slide toward),
+/// slide with that tangential/normal ratio, report the outcome with
+/// [`FrictionEstimator::observe`] (or [`FrictionEstimator::observe_slide`] with the
+/// slide's direction), until [`FrictionEstimator::is_done`]. A caller that knows the
+/// normal's tilt uncertainty along the slide axis gives it first with
+/// [`FrictionEstimator::set_tilt_sigma`].
 ///
 /// All storage is allocated at construction; an update allocates nothing.
 #[derive(Debug, Clone, PartialEq)]

@@ -324,20 +324,12 @@ fn bisection_with_the_tilt_model_is_conservative_under_a_tilted_normal() {
         let mu_true: f64 = rng.random_range(0.2..=1.0);
         let delta = tilt_sigma * rng.sample::<f64, _>(StandardNormal);
         let seed: u64 = rng.random();
-        let (mu_j, n_j) = tilted_trial(
-            &joint,
-            mu_true,
-            delta,
-            tilt_sigma,
-            &mut ChaCha8Rng::seed_from_u64(seed),
-        );
-        let (mu_a, n_a) = tilted_trial(
-            &alone,
-            mu_true,
-            delta,
-            tilt_sigma,
-            &mut ChaCha8Rng::seed_from_u64(seed),
-        );
+        // Both strategies see the same slides' noise.
+        let trial = |strategy: &FrictionStrategy| {
+            let mut noise = ChaCha8Rng::seed_from_u64(seed);
+            tilted_trial(strategy, mu_true, delta, tilt_sigma, &mut noise)
+        };
+        let ((mu_j, n_j), (mu_a, n_a)) = (trial(&joint), trial(&alone));
         ok_joint += usize::from(mu_j <= mu_true);
         ok_alone += usize::from(mu_a <= mu_true);
         slides_joint += n_j as f64;

@@ -746,7 +746,6 @@ pub struct Explorer {
     report: FootholdEstimate,
     start_time_s: f64,
     last_time_s: f64,
-    slide_sign: f64,
     slide_axis_W: Unit<Vector3<f64>>,
     /// Standard deviation of the fitted normal's tilt along the slide axis, rad (see
     /// [`Explorer::slide_tilt_sigma_rad`]).
@@ -798,7 +797,6 @@ impl Explorer {
             report: empty_report(),
             start_time_s: 0.0,
             last_time_s: f64::NEG_INFINITY,
-            slide_sign: 1.0,
             slide_axis_W: Vector3::x_axis(),
             slide_tilt_sigma_rad: 0.0,
             max_normal_force_n: settings.slide.max_normal_force_n,
@@ -980,7 +978,6 @@ impl Explorer {
         self.report.normal_W = self.normal_guess_W;
         self.start_time_s = time_s;
         self.last_time_s = f64::NEG_INFINITY;
-        self.slide_sign = 1.0;
         self.slide_tilt_sigma_rad = 0.0;
         self.max_normal_force_n = self.settings.slide.max_normal_force_n;
         self.settle_held = false;
@@ -1186,7 +1183,7 @@ impl Explorer {
             let likelihood = SlideLikelihood {
                 creep_fraction,
                 extra_sigma,
-                direction: self.slide_sign,
+                direction: self.friction.next_direction(),
             };
             let ratio = mu_k;
             self.friction.observe_slide(stuck, Some(likelihood))?;
@@ -1206,7 +1203,6 @@ impl Explorer {
                 extra_sigma,
             });
             self.report.slides = self.friction.slides();
-            self.slide_sign = self.friction.next_direction();
             if self.friction.is_done() {
                 self.finish(t, None);
                 return Ok(hold(m.position_W));
@@ -1332,7 +1328,7 @@ impl Explorer {
     /// The next slide's direction, world frame (unit): along the in-plane principal axis
     /// of the touches, alternating sign, so the foot stays over the touched patch.
     pub fn slide_direction(&self) -> Vector3<f64> {
-        self.slide_axis_W.into_inner() * self.slide_sign
+        self.slide_axis_W.into_inner() * self.friction.next_direction()
     }
 
     fn on_contact(&mut self, c: Vector3<f64>, t: f64) -> FootCommand {

@@ -296,8 +296,6 @@ struct PaperState {
     mu_k: f64,
     a: f64,
     b: f64,
-    /// The next slide's direction (+1 or −1; it alternates as the slides say).
-    direction: f64,
 }
 
 /// State of the bisection strategy: log-posterior weights at grid-cell centres × tilt
@@ -318,8 +316,6 @@ struct BisectionState {
     /// Per tilt node, the cumulative weights over the cells (`(grid_cells + 1)` each,
     /// normalised by the joint total).
     node_cdf: Vec<f64>,
-    /// The next slide's direction along the tilt axis (+1 or −1).
-    direction: f64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -343,6 +339,8 @@ pub struct FrictionEstimator {
     slides: u32,
     done: bool,
     converged: bool,
+    /// The next slide's direction along the tilt axis (+1 or −1).
+    direction: f64,
 }
 
 impl FrictionEstimator {
@@ -358,7 +356,6 @@ impl FrictionEstimator {
                 mu_k: p.mu_start,
                 a: 1.0,
                 b: 1.0,
-                direction: 1.0,
             }),
             FrictionStrategy::Bisection(b) => {
                 let (unit_nodes, weights) = gauss_hermite_normal(b.tilt_nodes);
@@ -372,7 +369,6 @@ impl FrictionEstimator {
                     tilt_tan: vec![0.0; b.tilt_nodes],
                     tilt_sigma_rad: 0.0,
                     node_cdf: vec![0.0; b.tilt_nodes * (b.grid_cells + 1)],
-                    direction: 1.0,
                 };
                 state.set_tilt(0.0);
                 Inner::Bisection(state)
@@ -383,6 +379,7 @@ impl FrictionEstimator {
             slides: 0,
             done: false,
             converged: false,
+            direction: 1.0,
         })
     }
 
@@ -394,13 +391,10 @@ impl FrictionEstimator {
                 p.mu_k = p.settings.mu_start;
                 p.a = 1.0;
                 p.b = 1.0;
-                p.direction = 1.0;
             }
-            Inner::Bisection(b) => {
-                b.direction = 1.0;
-                b.set_tilt(0.0);
-            }
+            Inner::Bisection(b) => b.set_tilt(0.0),
         }
+        self.direction = 1.0;
         self.slides = 0;
         self.done = false;
         self.converged = false;
@@ -442,10 +436,7 @@ impl FrictionEstimator {
     /// opposite of the last slide's [`SlideLikelihood::direction`] (the same after a
     /// slide without one). [`Self::next_ratio`] is the probe for a slide that way.
     pub fn next_direction(&self) -> f64 {
-        match &self.inner {
-            Inner::Paper(p) => p.direction,
-            Inner::Bisection(b) => b.direction,
-        }
+        self.direction
     }
 
     /// The tangential/normal force ratio to apply in the next slide.
@@ -500,11 +491,11 @@ impl FrictionEstimator {
         }
         self.slides += 1;
         let z = if stuck { 1.0 } else { 0.0 };
+        if let Some(l) = likelihood.filter(|l| l.direction != 0.0) {
+            self.direction = -l.direction.signum();
+        }
         let (converged, limit) = match &mut self.inner {
             Inner::Paper(p) => {
-                if let Some(l) = likelihood.filter(|l| l.direction != 0.0) {
-                    p.direction = -l.direction.signum();
-                }
                 p.a += z;
                 p.b += 1.0 - z;
                 let at_floor = p.mu_k <= p.settings.mu_min;
@@ -527,10 +518,7 @@ impl FrictionEstimator {
                     direction: 0.0,
                 });
                 b.update(b.probe, stuck, &l);
-                if l.direction != 0.0 {
-                    b.direction = -l.direction.signum();
-                }
-                b.refresh();
+                b.refresh(self.direction);
                 let median = b.quantile(0.5);
                 let lower = b.quantile(1.0 - b.settings.confidence);
                 let converged = median - lower <= b.settings.tolerance;
@@ -634,7 +622,8 @@ impl BisectionState {
         s.mu_lo + (i as f64 + 0.5) * (s.mu_hi - s.mu_lo) / s.grid_cells as f64
     }
 
-    /// The prior again, with the tilt prior `N(0, sigma_rad²)` on the nodes.
+    /// The prior again, with the tilt prior `N(0, sigma_rad²)` on the nodes (before any
+    /// slide: the first probe is for direction +1).
     fn set_tilt(&mut self, sigma_rad: f64) {
         self.tilt_sigma_rad = sigma_rad;
         for (t, x) in self.tilt_tan.iter_mut().zip(&self.unit_nodes) {
@@ -644,7 +633,7 @@ impl BisectionState {
         for (k, w) in self.log_weights.iter_mut().enumerate() {
             *w = self.log_prior[k % nodes];
         }
-        self.refresh();
+        self.refresh(1.0);
     }
 
     fn update(&mut self, ratio: f64, stuck: bool, l: &SlideLikelihood) {
@@ -679,7 +668,7 @@ impl BisectionState {
 
     /// Recomputes the marginal's cumulative distribution and the next probe from the
     /// weights.
-    fn refresh(&mut self) {
+    fn refresh(&mut self, direction: f64) {
         let max = self
             .log_weights
             .iter()
@@ -713,7 +702,7 @@ impl BisectionState {
             *c /= total;
         }
         self.probe = if self.tilt_sigma_rad > 0.0 {
-            self.limit_quantile(self.settings.probe_quantile, self.direction)
+            self.limit_quantile(self.settings.probe_quantile, direction)
         } else {
             self.quantile(self.settings.probe_quantile)
         };

@@ -110,7 +110,12 @@ struct SlideRecord {
     threshold_m: f64,
     noise_m: f64,
     creep_fraction: f64,
+    /// The planned duration, s (the creep model's).
     duration_s: f64,
+    /// Whether the slide ended early on a clear slip.
+    ended_early: bool,
+    /// How long it lasted, s.
+    elapsed_s: f64,
     effective_mass_kg: f64,
     normal_force_cap_n: f64,
     /// The slide's largest commanded tangential force, N.
@@ -293,6 +298,8 @@ impl SimObserver for Watch {
                     noise_m: o.noise_m,
                     creep_fraction: o.creep_fraction,
                     duration_s: o.duration_s,
+                    ended_early: o.ended_early,
+                    elapsed_s: o.elapsed_s,
                     effective_mass_kg: o.effective_mass_kg,
                     normal_force_cap_n: o.normal_force_cap_n,
                     tangential_force_n: o.tangential_force_n,

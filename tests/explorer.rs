@@ -607,8 +607,9 @@ fn a_slide_that_leaves_the_fitted_plane_rejects_the_foothold() {
 /// Slides that slip carry the foot a slide length at a time; one that then sticks beyond
 /// a friction boundary reads the other tile's grip. A return to where the slides began
 /// keeps every slide on the patch the foot stands on: the estimate is conservative for
-/// it. The boundary lies half a slide length from the centre touch along the first
-/// slide; past it the friction is 0.9, at the centre 0.3. Without returns (a return
+/// it. The boundary lies 0.3 slide lengths (4.5 mm) from the centre touch along the
+/// first slide, just beyond the default return distance; past it the friction is 0.9,
+/// at the centre 0.3. Without returns (a return
 /// distance of 1 m) the same exploration overestimates, so the test can fail.
 #[test]
 fn slides_return_to_the_centre_touch_and_stay_on_its_patch() {
@@ -624,16 +625,12 @@ fn slides_return_to_the_centre_touch_and_stay_on_its_patch() {
     let (dir, home) = (first_dir.unwrap(), ex.estimate().stand_point().unwrap());
     let length = base.slide.length_m;
     let ground = Ground {
-        grip: Some((home + dir * (0.5 * length), dir, 0.9)),
+        grip: Some((home + dir * (0.3 * length), dir, 0.9)),
         ..Ground::flat(0.3)
     };
-    let with_returns = ExplorerSettings {
-        slide: SlideSettings {
-            return_distance_m: 0.25 * length,
-            ..base.slide
-        },
-        ..base
-    };
+    // The default return distance, a quarter of the slide length.
+    assert!(base.slide.return_distance_m < 0.3 * length);
+    let with_returns = base;
     let e = *run(with_returns, &ground, p_star).estimate();
     println!("with returns: mu {:.3}, {} slides", e.mu, e.slides);
     assert!(e.failure.is_none(), "{e:?}");

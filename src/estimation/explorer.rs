@@ -80,9 +80,17 @@ pub struct SlideSettings {
     /// foot 10–25 mm; without returns, measured at noise ×3 on the compact robot, the
     /// foot wandered 3 cm from its centre touch across a tile boundary, stuck there at
     /// ratios up to 0.47 on mu* 0.87 and the estimate for the landed tile (mu* 0.40) was
-    /// 0.465. Default 0.015, the slide length (the layer scales it with the robot): half
-    /// of it returned after nearly every slip and added 0.43 s to a 2.8 s exploration;
-    /// a slide length returns a foot that slipped beyond its own slide.
+    /// 0.465. Default 0.00375, a quarter of the slide length (the layer scales it with
+    /// the robot): every slide then starts within that of the stand point, about the
+    /// scatter of the returns' own touchdowns (1–3.4 mm measured in
+    /// `tests/haptic_exploration.rs`), so a foot that slipped is nearly always returned.
+    /// With a slide length (the default before), a slip that ended 8 mm from the stand
+    /// point and 1 cm past a tile boundary left the next slides sticking on the other
+    /// tile: crate's robot, noise ×3, seed 1000, 0.858 on a landed mu* 0.402, 22 slides,
+    /// 4.05 mm of stance slip; with a quarter, the same walk had no estimate above mu*
+    /// and 0.021 mm. Slips end early ([`EARLY_SLIP_FACTOR`]) and a return is one move
+    /// (`tests/haptic_exploration.rs`: mean exploration 2.95 s against 2.89 s with a
+    /// slide length and no early end, 3.34 s with a quarter alone).
     pub return_distance_m: f64,
     /// Whether each slide's likelihood carries the ratio error of the normal's tilt
     /// ([`SlideOutcome::tilt_sigma`], always measured and reported). Default false: with
@@ -118,7 +126,7 @@ impl Default for SlideSettings {
             force_sigma_n: 0.25,
             force_filter_s: 0.02,
             tilt_in_likelihood: false,
-            return_distance_m: 0.015,
+            return_distance_m: 0.015 / 4.0,
         }
     }
 }
@@ -418,8 +426,14 @@ pub struct SlideOutcome {
     /// `1 − mu*/ratio = c / (1 + c)`), from the threshold, the foot's effective mass and
     /// the commanded force profile ([`SlideSettings::creep_displacement`]).
     pub creep_fraction: f64,
-    /// How long the slide lasted, s.
+    /// How long the slide was planned to last, s (its creep model's duration).
     pub duration_s: f64,
+    /// Whether the slide ended before its last quarter on a clear slip (a block of
+    /// samples displaced beyond [`EARLY_SLIP_FACTOR`] times the threshold and
+    /// [`EARLY_SLIP_Z`] noise deviations above it).
+    pub ended_early: bool,
+    /// How long the slide lasted, s (less than `duration_s` when it ended early).
+    pub elapsed_s: f64,
     /// The foot's effective mass along it, kg.
     pub effective_mass_kg: f64,
     /// The normal-force cap in force, N.
@@ -496,6 +510,23 @@ pub enum ExplorationFailure {
 /// which a slide that left the fitted plane ends the exploration
 /// ([`ExplorationFailure::OffPlane`]): 4, a two-sided Gaussian tail of 6e-5 a slide.
 pub const PLANE_OFFSET_Z: f64 = 4.0;
+
+/// A slide ends before its last quarter when the mean displacement of a block of half as
+/// many samples as that quarter is planned to hold (at least 4) is beyond both
+/// `EARLY_SLIP_FACTOR` times the slide's slip threshold and that threshold plus
+/// [`EARLY_SLIP_Z`] deviations of the block's displacement noise: a clear slip, which the
+/// last quarter would read as one too (a foot's slip only grows). A still foot reaches
+/// the bar in under 3.2e-5 of the blocks (the one-sided tail beyond 4 deviations, the
+/// threshold ignored); blocks are disjoint, about 6 looks in a slide. The slide is read
+/// as slipped with the threshold and creep model it was planned with, so the likelihood
+/// does not change. It saves the rest of the slide (measured in
+/// `tests/haptic_exploration.rs`: slips ended at 0.035–0.06 s of 0.125 s, 4–8 mm along)
+/// and makes the return to where the slides began shorter.
+pub const EARLY_SLIP_FACTOR: f64 = 2.0;
+
+/// The noise deviations above the slip threshold a block must show to end a slide early
+/// (see [`EARLY_SLIP_FACTOR`]): 4.
+pub const EARLY_SLIP_Z: f64 = 4.0;
 
 /// The result of exploring one foothold.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -608,6 +639,13 @@ struct SlideState {
     t0: f64,
     duration_s: f64,
     end: Window,
+    /// Samples the last quarter is planned to hold (at least 1).
+    end_len: u32,
+    /// Positions (relative to `start_W`) of the current block of `block_len` samples
+    /// before the last quarter, for the early end of a clear slip ([`EARLY_SLIP_Z`]).
+    block: Window,
+    /// Samples per block: half of `end_len`, at least 4.
+    block_len: u32,
     /// The largest commanded tangential force of the slide so far, N.
     force_max_n: f64,
     /// The filtered tangential force along `dir_W`, N ([`SlideSettings::force_filter_s`]).
@@ -1105,6 +1143,9 @@ impl Explorer {
                         t0: t,
                         duration_s,
                         end: Window::default(),
+                        block: Window::default(),
+                        end_len: self.end_samples(duration_s),
+                        block_len: (self.end_samples(duration_s) / 2).max(4),
                         force_max_n: 0.0,
                         force_filt_n: s
                             .initial_force(self.friction.next_ratio(), self.max_normal_force_n),
@@ -1138,11 +1179,26 @@ impl Explorer {
         let p_des = st.anchor_W + st.dir_W * (speed * tau);
         let v_des = st.dir_W * speed;
         let mu_k = self.friction.next_ratio();
-        // Slip is judged from the displacement over the slide's last quarter.
+        // Slip is judged from the displacement over the slide's last quarter, or over a
+        // block of as many samples before it that already shows a clear slip.
+        let mut early = false;
         if t - st.t0 >= 0.75 * duration {
             st.end.add(m.position_W - st.start_W);
+        } else {
+            st.block.add(m.position_W - st.start_W);
+            if st.block.n >= st.block_len {
+                let (_, threshold) = self.slip_threshold(st.start_samples, st.end_len);
+                let (noise, _) = self.slip_threshold(st.start_samples, st.block.n);
+                let bar = (EARLY_SLIP_FACTOR * threshold).max(threshold + EARLY_SLIP_Z * noise);
+                if st.dir_W.dot(&st.block.mean()) > bar {
+                    st.end = st.block;
+                    early = true;
+                } else {
+                    st.block = Window::default();
+                }
+            }
         }
-        if t - st.t0 >= duration && st.end.n > 0 {
+        if early || (t - st.t0 >= duration && st.end.n > 0) {
             // The foot must still be on the fitted plane (see `ExplorationFailure::OffPlane`).
             let offset = self.plane_offset(&(st.start_W + st.end.mean()));
             let offset_sigma = ((self.position_noise_m() / (st.end.n as f64).sqrt()).powi(2)
@@ -1155,8 +1211,11 @@ impl Explorer {
                 return Ok(hold(m.position_W));
             }
             let displacement = st.dir_W.dot(&st.end.mean());
-            let (noise, threshold) = self.slip_threshold(st.start_samples, st.end.n);
-            let stuck = displacement < threshold;
+            // The threshold and the creep model of the slide as planned: an early end
+            // reads the slip the last quarter would have read.
+            let (noise, threshold) =
+                self.slip_threshold(st.start_samples, if early { st.end_len } else { st.end.n });
+            let stuck = !early && displacement < threshold;
             let (eps_c, slope) = s.creep_edge(
                 duration,
                 mu_k,
@@ -1195,6 +1254,8 @@ impl Explorer {
                 noise_m: noise,
                 creep_fraction,
                 duration_s: duration,
+                ended_early: early,
+                elapsed_s: t - st.t0,
                 effective_mass_kg: self.slide_mass_kg,
                 normal_force_cap_n: self.max_normal_force_n,
                 tangential_force_n: st.force_max_n,
@@ -1291,7 +1352,6 @@ impl Explorer {
         let s = self.settings.slide;
         let base = s.duration();
         let mu_k = self.friction.next_ratio();
-        let tick = self.tick_s.max(1e-5);
         let mut chosen = base * s.max_duration_factor;
         const FACTORS: [f64; 18] = [
             1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0,
@@ -1302,8 +1362,7 @@ impl Explorer {
                 break;
             }
             let duration = base * f;
-            let end_samples = ((0.25 * duration / tick).floor() as u32).max(1);
-            let (_, threshold) = self.slip_threshold(start_samples, end_samples);
+            let (_, threshold) = self.slip_threshold(start_samples, self.end_samples(duration));
             let (eps_c, _) = s.creep_edge(
                 duration,
                 mu_k,
@@ -1317,6 +1376,12 @@ impl Explorer {
             }
         }
         chosen
+    }
+
+    /// Samples the last quarter of a slide of `duration_s` holds at the measured tick.
+    fn end_samples(&self, duration_s: f64) -> u32 {
+        let tick = self.tick_s.max(1e-5);
+        ((0.25 * duration_s / tick).floor() as u32).max(1)
     }
 
     /// The outward normal the foot approaches along (world frame, unit): the fit so far,
@@ -1508,6 +1573,31 @@ impl Explorer {
         }
         let fast_m = unknown_run * motion.slope_clearance_rad.tan();
         target.z += fast_m;
+        if home.is_some() {
+            // A return goes straight to its low hover above where the slides began, in
+            // one move (no lift of `retract_m` first): the foot leaves the surface along
+            // the way, and a return costs one short move, an approach from the low hover
+            // and the settle.
+            let duration = ((target - from_W).norm() * 1.5 / motion.transfer_speed_mps)
+                .max(motion.min_transfer_s);
+            let lift = Segment {
+                from_W,
+                to_W: target,
+                t0: t,
+                duration,
+            };
+            self.phase = Phase::Retract {
+                lift,
+                transfer: Segment {
+                    from_W: target,
+                    to_W: target,
+                    t0: t + duration,
+                    duration: 1e-6,
+                },
+                fast_m,
+            };
+            return;
+        }
         let transfer = Segment {
             from_W: lifted,
             to_W: target,

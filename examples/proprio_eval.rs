@@ -105,6 +105,8 @@ struct SlideRecord {
     /// `1 - mu*/ratio`.
     excess: f64,
     stuck: bool,
+    /// An ambiguous stick, repeated for twice as long (not given to the posterior).
+    repeated: bool,
     displacement_m: f64,
     true_displacement_m: f64,
     threshold_m: f64,
@@ -292,6 +294,7 @@ impl SimObserver for Watch {
                     mu_true: self.mu_true,
                     excess: 1.0 - self.mu_true / o.ratio,
                     stuck: o.stuck,
+                    repeated: o.repeated,
                     displacement_m: o.displacement_m,
                     true_displacement_m: dir.dot(&(foot.p_WF - p0)),
                     threshold_m: o.threshold_m,

@@ -650,3 +650,98 @@ fn slides_return_to_the_centre_touch_and_stay_on_its_patch() {
     println!("without returns: mu {:.3}, {} slides", e.mu, e.slides);
     assert!(e.mu > 0.31, "without returns the estimate was {}", e.mu);
 }
+
+/// A foot that creeps at every ratio above `MU_C` (0.5) on ground that would hold it up
+/// to 0.9: a slide of the base duration moves it, over the slide's last quarter, 0.8 of
+/// the slip threshold (a stick the threshold cannot tell from a still foot, beyond
+/// `AMBIGUOUS_SLIP_Z` deviations of the noise), one of twice the duration four times as
+/// far. Each such stick is not given to the posterior but repeated, at the same ratio and
+/// direction, for twice as long; that one reads the creep as a slip, so the estimate
+/// stays at or below `MU_C`. Read as sticks, the first ambiguous slides (above `MU_C`)
+/// would have put the estimate above it, so the test can fail.
+#[test]
+fn an_ambiguous_stick_is_repeated_twice_as_long_and_the_creep_reads_as_a_slip() {
+    const MU_C: f64 = 0.5;
+    let mut s = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
+    // Every slide at the base duration (the creep below is scaled to it).
+    s.slide.max_creep_fraction = 0.5;
+    let base = s.slide.length_m / s.slide.speed_mps;
+    // The slide under way: start time, start position, direction, creep rate (m/s²).
+    let mut current: Option<(f64, Vector3<f64>, Vector3<f64>, f64)> = None;
+    let mut t = 0.0;
+    let mut seen = 0;
+    // (ratio, repeated, duration, stuck) of every slide.
+    let mut slides: Vec<(f64, bool, f64, bool)> = Vec::new();
+    let ex = run_moved(
+        s,
+        &Ground::flat(0.9),
+        Vector3::zeros(),
+        &mut |ex, cmd, foot| {
+            t += DT;
+            let sliding = ex.phase() == ExplorerPhase::Sliding;
+            if sliding && current.is_none() {
+                let n = ex.settings().slide;
+                let start_samples = (0.5 * n.settle_s / DT).floor().max(1.0);
+                let end_samples = (0.25 * base / DT).floor().max(1.0);
+                let noise =
+                    ex.position_noise_m() * (1.0 / start_samples + 1.0 / end_samples).sqrt();
+                let threshold = n.slip_displacement_m.max(n.slip_noise_z * noise);
+                // The last quarter's mean of a t² creep is about (0.875 T)² a.
+                let a = 0.8 * threshold / (0.875 * base).powi(2);
+                current = Some((t, foot.p, ex.slide_direction(), a));
+            }
+            if !sliding {
+                current = None;
+            }
+            if let Some((t0, p0, dir, a)) = current {
+                let up = -cmd.force_W.z;
+                let ratio = cmd.force_W.xy().norm() / up.max(1e-9);
+                if up > 0.0 && ratio > MU_C {
+                    foot.p = p0 + dir * (a * (t - t0).powi(2));
+                }
+            }
+            if ex.estimate().slides > seen {
+                seen = ex.estimate().slides;
+                let o = *ex.last_slide().unwrap();
+                slides.push((o.ratio, o.repeated, o.duration_s, o.stuck));
+            }
+        },
+    );
+    let e = ex.estimate();
+    for (k, sl) in slides.iter().enumerate() {
+        println!(
+            "slide {k}: ratio {:.3} repeated {} duration {:.3} s stuck {}",
+            sl.0, sl.1, sl.2, sl.3
+        );
+    }
+    assert!(e.failure.is_none(), "{e:?}");
+    let repeats: Vec<usize> = (0..slides.len()).filter(|&k| slides[k].1).collect();
+    assert!(!repeats.is_empty(), "no ambiguous stick was repeated");
+    for &k in &repeats {
+        let (ratio, _, duration, stuck) = slides[k];
+        assert!(stuck && ratio > MU_C);
+        let next = slides.get(k + 1).expect("a repeat follows");
+        assert!(
+            (next.0 - ratio).abs() < 1e-12,
+            "the repeat's ratio {}",
+            next.0
+        );
+        assert!(
+            (next.2 - 2.0 * duration).abs() < 1e-9,
+            "the repeat's duration {}",
+            next.2
+        );
+        assert!(!next.1, "a repeat is read");
+        assert!(!next.3, "the repeat read the creep as a slip");
+    }
+    // Only the read slides entered the posterior.
+    assert_eq!(
+        ex.friction().slides() as usize,
+        slides.len() - repeats.len()
+    );
+    assert!(
+        e.mu <= MU_C,
+        "estimate {} above the creep onset {MU_C}",
+        e.mu
+    );
+}

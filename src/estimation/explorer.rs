@@ -414,6 +414,10 @@ pub struct SlideOutcome {
     pub ratio: f64,
     /// Whether the foot stuck (`z = 1`).
     pub stuck: bool,
+    /// Whether this stick was ambiguous ([`AMBIGUOUS_SLIP_Z`]): it was not given to the
+    /// friction posterior, and the next slide repeats it (the same ratio and direction)
+    /// for twice the duration.
+    pub repeated: bool,
     /// The foot's measured displacement along the slide direction, m: the mean position
     /// over the slide's last quarter minus the mean over the settling's second half.
     pub displacement_m: f64,
@@ -528,6 +532,18 @@ pub const EARLY_SLIP_FACTOR: f64 = 2.0;
 /// (see [`EARLY_SLIP_FACTOR`]): 4.
 pub const EARLY_SLIP_Z: f64 = 4.0;
 
+/// A slide read as stuck whose displacement is beyond this many deviations of its noise
+/// (while under the threshold of `slip_noise_z`, 3 by default) is ambiguous: it may be a
+/// foot creeping at a ratio just above `mu*` that did not travel the threshold in the
+/// slide's time. It is not given to the posterior; the same slide (ratio, direction) is
+/// made again for twice the duration, where the creep travels about four times as far
+/// ([`SlideSettings::creep_displacement`]: the excess force accelerates the foot), and
+/// that one is read. A still foot is repeated in 2.3 % of its slides (the one-sided tail
+/// beyond 2). Seen in the crate's ×3 friction-by-slope table (0.3 rad, mu* 0.8, seed
+/// 204000): three downhill slides 0.4–2.3 % over mu* crept 2.8–2.9 mm against a 3.9 mm
+/// threshold (2.2 deviations) and read as stuck; the estimate came out 0.801.
+pub const AMBIGUOUS_SLIP_Z: f64 = 2.0;
+
 /// The result of exploring one foothold.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FootholdEstimate {
@@ -641,6 +657,8 @@ struct SlideState {
     end: Window,
     /// Samples the last quarter is planned to hold (at least 1).
     end_len: u32,
+    /// Whether this slide repeats an ambiguous one ([`AMBIGUOUS_SLIP_Z`]).
+    repeat: bool,
     /// Positions (relative to `start_W`) of the current block of `block_len` samples
     /// before the last quarter, for the early end of a clear slip ([`EARLY_SLIP_Z`]).
     block: Window,
@@ -808,6 +826,9 @@ pub struct Explorer {
     /// The foot is on its way back to `slide_home_W` (lift and touch again) after a slide
     /// that left it farther than [`SlideSettings::return_distance_m`].
     returning: bool,
+    /// The duration of the next slide when it repeats an ambiguous one
+    /// ([`AMBIGUOUS_SLIP_Z`]), s.
+    repeat_duration_s: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -848,6 +869,7 @@ impl Explorer {
             centre: CentreTouch::NotYet,
             slide_home_W: None,
             returning: false,
+            repeat_duration_s: None,
         })
     }
 
@@ -1026,6 +1048,7 @@ impl Explorer {
         self.centre = CentreTouch::NotYet;
         self.slide_home_W = None;
         self.returning = false;
+        self.repeat_duration_s = None;
         self.min_window = u32::MAX;
         let angle = self.settings.pattern.initial_angle(0);
         self.begin_transfer(foot_W, angle, time_s);
@@ -1134,8 +1157,10 @@ impl Explorer {
                     let (ss, dof) = still.scatter();
                     self.add_noise(ss, dof);
                     let dir = self.slide_direction();
-                    let duration_s = self.plan_slide(still.n);
+                    let repeat = self.repeat_duration_s.take();
+                    let duration_s = repeat.unwrap_or_else(|| self.plan_slide(still.n));
                     self.phase = Phase::Slide(SlideState {
+                        repeat: repeat.is_some(),
                         anchor_W: m.position_W,
                         start_W: anchor_W + still.mean(),
                         start_samples: still.n,
@@ -1245,10 +1270,23 @@ impl Explorer {
                 direction: self.friction.next_direction(),
             };
             let ratio = mu_k;
-            self.friction.observe_slide(stuck, Some(likelihood))?;
+            // A stick whose displacement is already most of the way to the threshold may
+            // be a creep: the same slide again, twice as long, tells (once per ratio, and
+            // only when twice fits within `max_duration_factor`).
+            let longest = s.duration() * s.max_duration_factor;
+            let repeat = stuck
+                && !st.repeat
+                && displacement > AMBIGUOUS_SLIP_Z * noise
+                && 2.0 * duration <= longest * (1.0 + 1e-9);
+            if repeat {
+                self.repeat_duration_s = Some(2.0 * duration);
+            } else {
+                self.friction.observe_slide(stuck, Some(likelihood))?;
+            }
             self.last_slide = Some(SlideOutcome {
                 ratio,
                 stuck,
+                repeated: repeat,
                 displacement_m: displacement,
                 threshold_m: threshold,
                 noise_m: noise,
@@ -1263,8 +1301,8 @@ impl Explorer {
                 tilt_sigma: tilt,
                 extra_sigma,
             });
-            self.report.slides = self.friction.slides();
-            if self.friction.is_done() {
+            self.report.slides += 1;
+            if !repeat && self.friction.is_done() {
                 self.finish(t, None);
                 return Ok(hold(m.position_W));
             }

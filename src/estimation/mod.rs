@@ -23,9 +23,9 @@ pub mod touch;
 pub use cone::{FrictionCone, surface_frame};
 pub use error::EstimationError;
 pub use explorer::{
-    EARLY_SLIP_FACTOR, EARLY_SLIP_Z, ExplorationFailure, Explorer, ExplorerPhase, ExplorerSettings,
-    FootCommand, FootMeasurement, FootholdEstimate, MotionSettings, PLANE_OFFSET_Z, SlideOutcome,
-    SlideSettings, Tracking,
+    AMBIGUOUS_SLIP_Z, EARLY_SLIP_FACTOR, EARLY_SLIP_Z, ExplorationFailure, Explorer, ExplorerPhase,
+    ExplorerSettings, FootCommand, FootMeasurement, FootholdEstimate, MotionSettings,
+    PLANE_OFFSET_Z, SlideOutcome, SlideSettings, Tracking,
 };
 pub use friction::{
     BisectionFriction, FrictionEstimate, FrictionEstimator, FrictionStrategy, PaperFriction,

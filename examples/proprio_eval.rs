@@ -284,11 +284,17 @@ impl SimObserver for Watch {
         if phase == ExplorerPhase::Sliding && self.last_phase != Some(ExplorerPhase::Sliding) {
             self.slide_start = Some(foot.p_WF);
         }
-        if explorer.friction().slides() > self.slides_seen {
-            self.slides_seen = explorer.friction().slides();
+        // Every slide made, an ambiguous one that is repeated included.
+        if explorer.estimate().slides > self.slides_seen {
+            self.slides_seen = explorer.estimate().slides;
             if let (Some(o), Some(p0)) = (explorer.last_slide(), self.slide_start.take()) {
-                // The slide direction of the slide just judged: the explorer has flipped it.
-                let dir = -explorer.slide_direction();
+                // The slide direction of the slide just judged: the explorer has flipped it
+                // when it read the slide, and kept it for a repeat.
+                let dir = if o.repeated {
+                    explorer.slide_direction()
+                } else {
+                    -explorer.slide_direction()
+                };
                 self.slides.push(SlideRecord {
                     ratio: o.ratio,
                     mu_true: self.mu_true,
@@ -723,32 +729,36 @@ fn fit_likelihood(trials: &[TrialRecord], tilt: bool) {
                     .is_none_or(|(r, n)| &t.robot == r && (t.noise * 1000.0) as u64 == *n)
             })
             .flat_map(|t| {
-                t.slide_records.iter().map(move |s| {
-                    // The explorer's force error was force_sigma_n × the robot's force
-                    // scale: recover the scale from the likelihood it used
-                    // (extra² − e² − t²) and fit on the crate's robot's scale (with a
-                    // force error of zero in use, the scale is unknown and taken as 1).
-                    let tilt2 = if tilt {
-                        s.tilt_sigma * s.tilt_sigma
-                    } else {
-                        0.0
-                    };
-                    let fixed2 = s.edge_sigma * s.edge_sigma + tilt2;
-                    let used_n = (s.extra_sigma * s.extra_sigma - fixed2).max(0.0).sqrt()
-                        * s.tangential_force_n;
-                    let scale = if used_n > 0.0 {
-                        used_n / default_force_sigma
-                    } else {
-                        1.0
-                    };
-                    (
-                        s.stuck,
-                        s.mu_true / s.ratio,
-                        s.creep_fraction,
-                        fixed2,
-                        s.tangential_force_n / scale.max(1e-9),
-                    )
-                })
+                // A repeated (ambiguous) slide was not given to the posterior.
+                t.slide_records
+                    .iter()
+                    .filter(|s| !s.repeated)
+                    .map(move |s| {
+                        // The explorer's force error was force_sigma_n × the robot's force
+                        // scale: recover the scale from the likelihood it used
+                        // (extra² − e² − t²) and fit on the crate's robot's scale (with a
+                        // force error of zero in use, the scale is unknown and taken as 1).
+                        let tilt2 = if tilt {
+                            s.tilt_sigma * s.tilt_sigma
+                        } else {
+                            0.0
+                        };
+                        let fixed2 = s.edge_sigma * s.edge_sigma + tilt2;
+                        let used_n = (s.extra_sigma * s.extra_sigma - fixed2).max(0.0).sqrt()
+                            * s.tangential_force_n;
+                        let scale = if used_n > 0.0 {
+                            used_n / default_force_sigma
+                        } else {
+                            1.0
+                        };
+                        (
+                            s.stuck,
+                            s.mu_true / s.ratio,
+                            s.creep_fraction,
+                            fixed2,
+                            s.tangential_force_n / scale.max(1e-9),
+                        )
+                    })
             })
             .filter(|s| s.4 > 0.0)
             .collect();

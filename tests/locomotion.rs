@@ -853,6 +853,68 @@ fn a_shift_keeps_a_lower_foot_within_the_legs_reach() {
     }
 }
 
+/// Every tick, the trunk target stands no higher than puts a stance foot `REACH_FRACTION`
+/// of the extension from its hip flexion joint, measured at that tick: with one foot
+/// lowered so that it stands at 0.99 of the extension from its hip (the knee 0.02–0.03
+/// rad from its stop on the compact robot), the first tick's target (holding where the
+/// trunk stands) is lowered until that foot is exactly at the cap, and a level stance is
+/// left where it stands. On the steep field (compact robot, seed 1008) a foot within the
+/// cap at the shift's planned goal still reached its knee stop as the trunk's attitude
+/// drifted, lifted off and the robot fell.
+#[test]
+fn the_trunk_target_keeps_every_stance_foot_within_the_legs_reach() {
+    use haptic_foothold::locomotion::REACH_FRACTION;
+    for name in ["quadruped.toml", "compact.toml"] {
+        let (file, model) = robot(name);
+        let s = resolved(&file, &model, Some(0.7));
+        let facts = RobotFacts::of(&model).unwrap();
+        let e = REACH_FRACTION * facts.extension_m;
+        let mut data = model.make_data();
+        // A level stance: no foot near the cap, the target is where the trunk stands.
+        let st = standing_state(&model, &s, DT);
+        let mut crawl = new_crawl(&file, &model, Some(0.7));
+        let out = crawl.step(&st).unwrap();
+        assert_eq!(out.trunk.p_WB, st.p_WB, "{name}");
+        for low in Leg::ALL {
+            model.update(&mut data, &st.p_WB, &st.R_WB, &st.q).unwrap();
+            let hip = data.joint_pose(low, 1).unwrap().translation.vector;
+            let foot = *data.foot_position(low);
+            let d_xy = (hip - foot).xy().norm();
+            let want = 0.99 * facts.extension_m;
+            let drop = (want * want - d_xy * d_xy).sqrt() - (hip.z - foot.z);
+            assert!(drop > 0.0, "{name}: {drop}");
+            let state = lowered_state(&model, &s, 0.0, low, drop, DT);
+            model
+                .update(&mut data, &state.p_WB, &state.R_WB, &state.q)
+                .unwrap();
+            let before = (data.joint_pose(low, 1).unwrap().translation.vector
+                - data.foot_position(low))
+            .norm();
+            assert!(before > e + 1e-3, "{name} {low:?}: {before}");
+            let mut crawl = new_crawl(&file, &model, Some(0.7));
+            let out = crawl.step(&state).unwrap();
+            let lowered = state.p_WB.z - out.trunk.p_WB.z;
+            // The hip moved down with the trunk by `lowered`: the foot at the cap.
+            let at_target = (data.joint_pose(low, 1).unwrap().translation.vector
+                - Vector3::z() * lowered
+                - data.foot_position(low))
+            .norm();
+            println!(
+                "{name}, {low:?} {:.1} mm lower: hip-to-foot {before:.4} m, target lowered \
+                 {:.1} mm to {at_target:.4} m (cap {e:.4} m)",
+                1e3 * drop,
+                1e3 * lowered
+            );
+            assert!(lowered > 0.0, "{name} {low:?}: {lowered}");
+            assert!(
+                (at_target - e).abs() < 1e-9,
+                "{name} {low:?}: {at_target} vs {e}"
+            );
+            assert!(out.trunk.v_WB.z <= 0.0, "{name} {low:?}");
+        }
+    }
+}
+
 /// The centre-of-mass shift's trunk target carries its own velocity and the force of its
 /// acceleration (`TrunkTarget::v_WB`, `wrench_ff`): the finite differences of its position
 /// over the shift, and nothing once it is done. Without them the trunk PD lags a moving

@@ -721,6 +721,7 @@ impl HapticCrawl {
                 }
             }
         }
+        self.guard_reach(state);
         let trunk = self
             .trunk
             .unwrap_or(TrunkTarget::hold(state.p_WB, state.R_WB));
@@ -822,6 +823,48 @@ impl HapticCrawl {
             }
         }
         z
+    }
+
+    /// Keeps the trunk target no higher than the height at which a stance foot would be
+    /// [`REACH_FRACTION`] of the legs' extension from its hip flexion joint, measured at
+    /// this tick: the foot-to-hip vectors of the sensed joints and attitude, with the hips
+    /// moved by the trunk target's height less the sensed base height (the lowest such
+    /// height over the stance legs; a foot horizontally beyond the cap is left out, as in
+    /// [`Self::reachable_height`], since no height reaches it). Every tick, in every phase.
+    ///
+    /// A centre-of-mass shift's goal is capped the same way when it is planned, with the
+    /// trunk at its target attitude and the feet where they were then; the trunk's
+    /// tracking error during the shift is not in that plan. On the steep field (compact
+    /// robot, seed 1008, inclination 0–0.5 rad) the front stance foot reached its knee stop
+    /// at the end of a shift whose goal was capped to 0.97: the trunk stood within 2 mm of
+    /// the goal, but its attitude and the foot's estimate put the hip 1.1 cm farther than
+    /// planned. The foot lifted off under a 28 N command and the robot fell.
+    fn guard_reach(&mut self, state: &RobotState) {
+        let Some(trunk) = &mut self.trunk else {
+            return;
+        };
+        let e = self.max_hip_to_foot_m;
+        let mut cap = f64::INFINITY;
+        for leg in Leg::ALL {
+            if !matches!(self.legs[leg.index()], LegCommand::Stance(_)) {
+                continue;
+            }
+            let Some(X_WH) = self.data.joint_pose(leg, 1) else {
+                continue;
+            };
+            // Foot relative to its hip flexion joint, world, m (the foot below the hip).
+            let v = self.data.foot_position(leg) - X_WH.translation.vector;
+            let d2 = v.x * v.x + v.y * v.y;
+            if d2 >= e * e {
+                continue;
+            }
+            // The base may stand this much higher (negative: lower) than now.
+            cap = cap.min(state.p_WB.z + (e * e - d2).sqrt() + v.z);
+        }
+        if trunk.p_WB.z > cap {
+            trunk.p_WB.z = cap;
+            trunk.v_WB.z = trunk.v_WB.z.min(0.0);
+        }
     }
 
     /// The extra distance of the centre of mass from the support triangle's edges, m,

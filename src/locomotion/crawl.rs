@@ -524,6 +524,9 @@ pub struct HapticCrawl {
     data: RobotData,
     /// [`REACH_FRACTION`] of the legs' knee-limited extension, m.
     max_hip_to_foot_m: f64,
+    /// The least depth of a swing target below its hip flexion joint, m: the legs' folded
+    /// hip-to-foot distance plus the extension's share that [`REACH_FRACTION`] leaves.
+    min_foot_below_hip_m: f64,
     legs: [LegCommand; 4],
     trunk: Option<TrunkTarget>,
     phase: Phase,
@@ -570,8 +573,9 @@ impl HapticCrawl {
         let detector = ContactDetector::new(settings.explorer.detector)?;
         let landing_observer = LegForceObserver::new(Leg::LeftFront, settings.probe.observer)?;
         let legs = [LegCommand::Stance(start_cone); 4];
-        let max_hip_to_foot_m =
-            REACH_FRACTION * super::geometry::RobotFacts::of(model)?.extension_m;
+        let facts = super::geometry::RobotFacts::of(model)?;
+        let max_hip_to_foot_m = REACH_FRACTION * facts.extension_m;
+        let min_foot_below_hip_m = facts.fold_m + (1.0 - REACH_FRACTION) * facts.extension_m;
         Ok(Self {
             model: model.clone(),
             controller,
@@ -581,6 +585,7 @@ impl HapticCrawl {
             landing_observer,
             data: model.make_data(),
             max_hip_to_foot_m,
+            min_foot_below_hip_m,
             legs,
             trunk: None,
             phase: Phase::Settle { t0: None },
@@ -722,6 +727,7 @@ impl HapticCrawl {
             }
         }
         self.guard_reach(state);
+        self.guard_swing_targets();
         let trunk = self
             .trunk
             .unwrap_or(TrunkTarget::hold(state.p_WB, state.R_WB));
@@ -864,6 +870,31 @@ impl HapticCrawl {
         if trunk.p_WB.z > cap {
             trunk.p_WB.z = cap;
             trunk.v_WB.z = trunk.v_WB.z.min(0.0);
+        }
+    }
+
+    /// Keeps every swing (and probing) foot's target at least `min_foot_below_hip_m` below
+    /// its hip flexion joint, measured at this tick: the folded leg's hip-to-foot distance
+    /// plus the share of the extension [`REACH_FRACTION`] leaves, so that no knee is asked
+    /// past its folding stop. A target the leg cannot reach makes the swing impedance pull
+    /// through the joint stops on the trunk instead of the foot: on the steep field
+    /// (compact robot, seed 1001) a search hover 1.5 cm above the trunk's base, over a tile
+    /// boundary rising 0.27 m, lifted the trunk 1.4 cm in 0.2 s, a stance foot on a
+    /// 0.5 rad tile reached its knee stop, lost its load and slid 17.9 mm. Lower targets
+    /// are left as they are (a foot below the legs' reach hangs from its hip).
+    fn guard_swing_targets(&mut self) {
+        for leg in Leg::ALL {
+            let LegCommand::Swing(sc) = &mut self.legs[leg.index()] else {
+                continue;
+            };
+            let Some(X_WH) = self.data.joint_pose(leg, 1) else {
+                continue;
+            };
+            let top = X_WH.translation.vector.z - self.min_foot_below_hip_m;
+            if sc.p_WF_des.z > top {
+                sc.p_WF_des.z = top;
+                sc.v_WF_des.z = sc.v_WF_des.z.min(0.0);
+            }
         }
     }
 
@@ -1825,6 +1856,73 @@ mod tests {
                 (Vector3::new(1.0, -0.2, 0.0), 0.04),
                 (Vector3::new(0.4, -0.2, 0.0), 0.04),
             ],
+        }
+    }
+
+    /// A swing target above the folded leg's reach is lowered to
+    /// `min_foot_below_hip_m` under its hip flexion joint (with no upward speed), and a
+    /// target below it is left, on both robots and every leg; the folded distance is the
+    /// closed form of the compact robot's in-line thigh and calf at its knee's folding
+    /// stop (−2.70 rad).
+    #[test]
+    fn a_swing_target_above_the_folded_leg_is_lowered_and_a_lower_one_left() {
+        for name in ["quadruped.toml", "compact.toml"] {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("assets")
+                .join(name);
+            let file = crate::locomotion::RobotFile::load(&path).unwrap();
+            let model = file.model().unwrap();
+            let s = crate::locomotion::LocomotionSettings {
+                fixed_cone_mu: Some(0.7),
+                ..Default::default()
+            }
+            .resolve(&model, &file.gait)
+            .unwrap();
+            let facts = super::super::geometry::RobotFacts::of(&model).unwrap();
+            if name == "compact.toml" {
+                let l = 0.213_f64;
+                let closed = (2.0 * l * l * (1.0 + (-2.70_f64).cos())).sqrt();
+                assert!((facts.fold_m - closed).abs() < 1e-9, "{}", facts.fold_m);
+            }
+            assert!(
+                facts.fold_m >= 0.0 && facts.fold_m < facts.extension_m,
+                "{name}"
+            );
+            let cone = FrictionCone::new(Vector3::z(), 0.8, 0.0).unwrap();
+            let mut crawl =
+                HapticCrawl::new(&model, s.clone(), cone, Vector3::new(3.0, 0.0, 0.0)).unwrap();
+            let q = nalgebra::SVector::<f64, 12>::from_column_slice(&s.gait.standing_q);
+            let p = Vector3::new(0.0, 0.0, s.gait.body_height_m);
+            model
+                .update(&mut crawl.data, &p, &UnitQuaternion::identity(), &q)
+                .unwrap();
+            assert!(crawl.min_foot_below_hip_m > facts.fold_m, "{name}");
+            for leg in Leg::ALL {
+                let hip = crawl.data.joint_pose(leg, 1).unwrap().translation.vector;
+                let foot = *crawl.data.foot_position(leg);
+                let high = hip + Vector3::new(0.02, 0.0, 0.01);
+                crawl.legs[leg.index()] =
+                    LegCommand::Swing(SwingCommand::impedance(high, Vector3::z(), 1500.0, 50.0));
+                crawl.guard_swing_targets();
+                let LegCommand::Swing(sc) = crawl.legs[leg.index()] else {
+                    panic!("{name} {leg:?}: not a swing");
+                };
+                let top = hip.z - crawl.min_foot_below_hip_m;
+                assert!((sc.p_WF_des.z - top).abs() < 1e-12, "{name} {leg:?}");
+                assert_eq!(sc.p_WF_des.xy(), high.xy(), "{name} {leg:?}");
+                assert!(sc.v_WF_des.z <= 0.0, "{name} {leg:?}");
+                crawl.legs[leg.index()] = LegCommand::Swing(SwingCommand::impedance(
+                    foot,
+                    Vector3::zeros(),
+                    1500.0,
+                    50.0,
+                ));
+                crawl.guard_swing_targets();
+                let LegCommand::Swing(sc) = crawl.legs[leg.index()] else {
+                    panic!("{name} {leg:?}: not a swing");
+                };
+                assert_eq!(sc.p_WF_des, foot, "{name} {leg:?}");
+            }
         }
     }
 

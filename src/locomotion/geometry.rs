@@ -58,6 +58,10 @@ pub struct RobotFacts {
     /// joint range allows (the knee as straight as its limits let it be), the least over
     /// the legs, m.
     pub extension_m: f64,
+    /// Shortest distance from the hip flexion joint to the foot point that the knee's
+    /// joint range allows (the knee as folded as its limits let it be), the greatest over
+    /// the legs, m: no foot comes closer to its hip than this.
+    pub fold_m: f64,
     /// Depth of the hip flexion joints below the base origin, mean, m.
     pub hip_depth_m: f64,
     /// Foot x-y with the leg under its hip flexion joint, base frame, m (LF, RF, LH, RH).
@@ -102,11 +106,12 @@ impl RobotFacts {
                 reason: format!("leg reach {reach} m"),
             });
         }
-        let extension = knee_limited_extension(model, &mut data)?;
+        let (extension, fold) = knee_limited_extension(model, &mut data)?;
         Ok(Self {
             mass_kg: model.total_mass(),
             reach_m: reach,
             extension_m: extension,
+            fold_m: fold,
             hip_depth_m: hip_depth,
             feet_under_hips_B: feet,
             foot_radius_m: if radius.is_finite() { radius } else { 0.0 },
@@ -130,12 +135,15 @@ impl RobotFacts {
 const KNEE_SAMPLES: usize = 256;
 
 /// The longest hip-flexion-to-foot distance each leg's knee range allows, the least over
-/// the legs, m: the distance is sampled over the knee's range (other joints at zero; a
-/// continuous knee over a full turn). The distance is unimodal in the knee angle (largest
-/// with thigh and shank in line), so the samples bracket it to within
-/// `L (range / 256)² / 8`, below 0.02 mm for any leg under 1 m.
-fn knee_limited_extension(model: &RobotModel, data: &mut RobotData) -> Result<f64> {
+/// the legs, and the shortest, the greatest over the legs, m: the distance is sampled
+/// over the knee's range (other joints at zero; a continuous knee over a full turn). The
+/// distance is unimodal in the knee angle (largest with thigh and shank in line), so the
+/// samples bracket the longest to within `L (range / 256)² / 8`, below 0.02 mm for any
+/// leg under 1 m; the shortest lies at a limit of the range (or at the fold, thigh and
+/// shank doubled back), which the samples include.
+fn knee_limited_extension(model: &RobotModel, data: &mut RobotData) -> Result<(f64, f64)> {
     let mut best = [0.0f64; 4];
+    let mut least = [f64::INFINITY; 4];
     for k in 0..=KNEE_SAMPLES {
         let mut q = SVector::<f64, 12>::zeros();
         for leg in Leg::ALL {
@@ -153,15 +161,17 @@ fn knee_limited_extension(model: &RobotModel, data: &mut RobotData) -> Result<f6
             };
             let d = (data.foot_position(leg) - hfe.translation.vector).norm();
             best[leg.index()] = best[leg.index()].max(d);
+            least[leg.index()] = least[leg.index()].min(d);
         }
     }
     let extension = best.iter().copied().fold(f64::INFINITY, f64::min);
+    let fold = least.iter().copied().fold(0.0, f64::max);
     if extension.is_nan() || extension <= 1e-3 || !extension.is_finite() {
         return Err(LocomotionError::Geometry {
             reason: format!("leg extension {extension} m"),
         });
     }
-    Ok(extension)
+    Ok((extension, fold))
 }
 
 /// Length and width of the stance `feet` (base frame x-y, by [`crate::wbc::Leg::index`]),

@@ -35,6 +35,11 @@ fn first_step(press: LandingPress) -> (Vec<Event>, f64) {
 
 /// As [`first_step`], with LH's patch `patch`.
 fn first_step_on(press: LandingPress, patch: TileSpec) -> (Vec<Event>, f64) {
+    first_step_on_tiles(press, vec![patch])
+}
+
+/// As [`first_step`], with the tiles `patches` laid over the flat ground.
+fn first_step_on_tiles(press: LandingPress, patches: Vec<TileSpec>) -> (Vec<Event>, f64) {
     let file = RobotFile::load(RobotFile::quadruped_default_path()).unwrap();
     let model = file.model().unwrap();
     let settings = LocomotionSettings {
@@ -46,12 +51,12 @@ fn first_step_on(press: LandingPress, patch: TileSpec) -> (Vec<Event>, f64) {
         ..Default::default()
     };
     let resolved = settings.resolve(&model, &file.gait).unwrap();
-    let slope = patch;
-    let flat = TileSpec::flat([0.0, 0.0], [20.0, 20.0], 0.8);
+    let mut tiles = patches;
+    tiles.push(TileSpec::flat([0.0, 0.0], [20.0, 20.0], 0.8));
     let mut world = SimWorld::new(
         &model,
         SimSettings {
-            terrain: TerrainSettings::FixedTiles(vec![slope, flat]),
+            terrain: TerrainSettings::FixedTiles(tiles),
             ..Default::default()
         },
     )
@@ -118,6 +123,7 @@ fn a_foot_that_slides_under_the_press_is_not_stood_on() {
                 displacement_m,
                 threshold_m,
                 force_n,
+                ..
             } => Some((*displacement_m, *threshold_m, *force_n)),
             _ => None,
         })
@@ -221,15 +227,17 @@ fn a_flat_foothold_slipperier_than_its_cone_is_rejected_by_the_press() {
     );
 }
 
-/// The same flat patch with a cone its grip honours (fixed cone mu 0.9 on mu 0.9): the
-/// press's tangential part does not slide the foot, and it stands.
+/// The same flat patch with a cone its grip honours (fixed cone mu 0.9 on mu 0.9): neither
+/// press's tangential part (outward, then reversed) slides the foot, and it stands.
 #[test]
 fn a_flat_foothold_that_holds_its_cone_passes_the_press() {
     let (events, slip) = first_step_on(LandingPress::All, flat_patch(0.9));
     let pressed = lh_presses(&events);
     println!("presses of LH on the grippy patch: {pressed:?}, stance slip {slip} m");
-    let &(d, thr) = pressed.first().expect("the landing was not pressed");
-    assert!(d <= thr, "displacement {d} m beyond the threshold {thr} m");
+    assert_eq!(pressed.len(), 2, "not pressed both ways: {pressed:?}");
+    for &(d, thr) in &pressed {
+        assert!(d <= thr, "displacement {d} m beyond the threshold {thr} m");
+    }
     assert!(
         events.iter().any(|e| matches!(
             e,
@@ -241,4 +249,69 @@ fn a_flat_foothold_that_holds_its_cone_passes_the_press() {
         "LH did not stand: {events:?}"
     );
     assert!(slip <= 1e-3, "LH slid {slip} m in stance");
+}
+
+/// LH's first step lands 8 mm from a 4 mm step up on its outward side (both levels mu
+/// 0.9, a fixed cone of 0.9, the crate's robot with 3 cm sphere feet): the sphere rests on
+/// the step's corner. Pushed outward, into the step, the corner holds it (the first press
+/// alone would have let it stand); pushed the other way it rolls off the corner, and the
+/// reversed press rejects the foothold. The case of the compact robot's seed 1001 at ×3
+/// noise (README, the landing press).
+#[test]
+fn a_foot_on_a_step_corner_is_rejected_by_the_reversed_press() {
+    let x_edge = -0.267 - 0.008;
+    let low = TileSpec {
+        center_xy_m: [0.5 * (x_edge - 0.11), 0.22],
+        size_xy_m: [-0.11 - x_edge, 0.3],
+        center_height_m: 0.01,
+        inclination_rad: 0.0,
+        direction_rad: 0.0,
+        mu: 0.9,
+    };
+    let high = TileSpec {
+        center_xy_m: [0.5 * (x_edge - 0.45), 0.22],
+        size_xy_m: [x_edge + 0.45, 0.3],
+        center_height_m: 0.014,
+        ..low
+    };
+    let (events, _) = first_step_on_tiles(LandingPress::All, vec![low, high]);
+    for e in &events {
+        if let Event::FootholdDecided(r) = e {
+            println!(
+                "{:?} {:?} at {:?} {:?}",
+                r.leg, r.decision, r.position_W, r.reason
+            );
+        }
+    }
+    let presses: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Pressed {
+                leg: Leg::LeftHind,
+                reversed,
+                displacement_m,
+                threshold_m,
+                ..
+            } => Some((*reversed, *displacement_m, *threshold_m)),
+            _ => None,
+        })
+        .collect();
+    println!("presses of LH at the step: {presses:?}");
+    assert_eq!(presses.len(), 2, "not pressed both ways: {presses:?}");
+    let (r0, d0, t0) = presses[0];
+    assert!(
+        !r0 && d0 <= t0,
+        "the outward press moved the foot {d0} m (threshold {t0} m)"
+    );
+    let (r1, d1, t1) = presses[1];
+    assert!(
+        r1 && d1 > t1,
+        "the reversed press moved the foot only {d1} m (threshold {t1} m)"
+    );
+    assert!(
+        events.iter().any(|e| matches!(e,
+            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
+                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))),
+        "no SlidUnderLoad rejection: {events:?}"
+    );
 }

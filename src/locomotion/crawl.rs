@@ -228,11 +228,13 @@ pub enum Event {
         /// The outcome.
         outcome: SlideOutcome,
     },
-    /// A landed foot's press test ended (before it stands, or before its foothold is
-    /// rejected as [`RejectReason::SlidUnderLoad`]).
+    /// One of a landed foot's two press tests ended (before the second, before the foot
+    /// stands, or before its foothold is rejected as [`RejectReason::SlidUnderLoad`]).
     Pressed {
         /// The leg.
         leg: Leg,
+        /// Whether it was the second press (its tangential part the first's reversed).
+        reversed: bool,
         /// The normal force of the press, N.
         force_n: f64,
         /// The foot's displacement along the surface under the press, m.
@@ -371,8 +373,9 @@ enum Phase {
         purpose: Landing,
         expected: Option<Vector3<f64>>,
     },
-    /// The landed foot presses along its foothold's normal before it stands: a foot
-    /// that moves along the surface under the load is not on the explored patch.
+    /// The landed foot presses into its foothold before it stands, twice, with opposite
+    /// tangential parts: a foot that moves along the surface under either load is not on
+    /// the explored patch.
     Press(Press),
     Stopped,
 }
@@ -386,6 +389,8 @@ struct Press {
     normal: Vector3<f64>,
     /// The force the foot applies to the ground at the end of the ramp, world, N.
     force_W: Vector3<f64>,
+    /// Whether this is the second press, whose tangential part is the first's reversed.
+    reversed: bool,
     /// Its part along the normal, N.
     force_n: f64,
     /// The foot body's orientation (the knee joint's frame) at the press's first sample.
@@ -404,7 +409,7 @@ struct Press {
 /// The press test's timing, s: the force ramps from a tenth to its full value over
 /// `PRESS_RAMP_S`, then holds for `PRESS_HOLD_S`; the start window is the first
 /// `PRESS_WINDOW_S` (the foot nearly unloaded), the end window the hold's second half.
-/// About a third of a second per explored landing: the ramp is slow against the leg's
+/// About a third of a second per press, two presses per explored landing: the ramp is slow against the leg's
 /// dynamics (the landing's own transient has passed in the start window's 50 ms at the
 /// swing's 1500 N/m on a ~1 kg leg, time constant ~25 ms).
 impl Press {
@@ -1322,7 +1327,7 @@ impl HapticCrawl {
                                 LandingPress::All => true,
                             };
                             if press {
-                                self.begin_press(leg, purpose, t, &p);
+                                self.begin_press(leg, purpose, t, &p, false);
                             } else {
                                 self.stand_on(leg, purpose, t);
                             }
@@ -1651,7 +1656,23 @@ impl HapticCrawl {
     /// weight, the share a foot takes at most in the four-foot stance the landing begins.
     /// A stance that leaves the press less than the touch threshold's force stands the
     /// foot without the test.
-    fn begin_press(&mut self, leg: Leg, purpose: Landing, t: f64, p: &Vector3<f64>) {
+    ///
+    /// `reversed` starts the second press, whose tangential part points the other way:
+    /// a foot on the low side of a step, its sphere resting on the step's corner, holds
+    /// when pushed toward the step and rolls off the corner when pushed away from it
+    /// (compact robot, every `[sensors]` value ×3, seed 1001 at 59ff50c: RF's stand
+    /// point 6.6 mm from a 2.6 mm step, pressed outward into the step; its slides toward
+    /// the step all held, its estimate 0.758 on mu* 0.70, and in stance it rolled off the
+    /// corner by 4.76 mm). A load of either sign along the axis is one the stance
+    /// controller may command, so the foot stands only when it holds both.
+    fn begin_press(
+        &mut self,
+        leg: Leg,
+        purpose: Landing,
+        t: f64,
+        p: &Vector3<f64>,
+        reversed: bool,
+    ) {
         let cone = *purpose.cone();
         let normal = cone.normal();
         let n = normal.into_inner();
@@ -1670,11 +1691,12 @@ impl HapticCrawl {
         let out_t = out - n * n.dot(&out);
         let fallback =
             || Unit::new_normalize(surface_frame(normal).matrix().column(0).into_owned());
-        let dir = if tilt_tan >= 0.5 * ratio {
+        let first = if tilt_tan >= 0.5 * ratio {
             Unit::try_new(down_t, 1e-9).unwrap_or_else(fallback)
         } else {
             Unit::try_new(out_t, 1e-9).unwrap_or_else(fallback)
         };
+        let dir = if reversed { -first } else { first };
         let request = PressRequest {
             p_W: *p,
             normal_W: *normal,
@@ -1696,6 +1718,7 @@ impl HapticCrawl {
             purpose,
             normal: n,
             force_W: -(n - dir.into_inner() * ratio) * cap,
+            reversed,
             force_n: cap,
             r_ref: None,
             start_sum: Vector3::zeros(),
@@ -1705,11 +1728,11 @@ impl HapticCrawl {
         });
     }
 
-    /// Ends the press test: the foot stands when its contact point's mean position moved
-    /// along the surface by at most `max(2 slip_displacement_m, (slip_noise_z + 1) σ)`
-    /// (the explorer's slide settings, σ the measured position noise of the two windows'
-    /// means),
-    /// else the foothold is rejected ([`RejectReason::SlidUnderLoad`]), the plugin
+    /// Ends a press: when the foot's contact point's mean position moved along the
+    /// surface by at most `max(2 slip_displacement_m, (slip_noise_z + 1) σ)` (the
+    /// explorer's slide settings, σ the measured position noise of the two windows'
+    /// means), the first press is followed by the reversed one and the reversed one by
+    /// standing; else the foothold is rejected ([`RejectReason::SlidUnderLoad`]), the plugin
     /// remembers it so, and the step's next alternative is tried.
     fn end_press(&mut self, leg: Leg, press: &Press, t: f64) -> Result<bool> {
         let a = press.start_mean();
@@ -1724,12 +1747,18 @@ impl HapticCrawl {
         let threshold = (2.0 * s.slip_displacement_m).max((s.slip_noise_z + 1.0) * sigma);
         self.push(Event::Pressed {
             leg,
+            reversed: press.reversed,
             force_n: press.force_n,
             displacement_m,
             threshold_m: threshold,
         });
         if displacement_m <= threshold {
-            self.stand_on(leg, press.purpose, t);
+            if press.reversed {
+                self.stand_on(leg, press.purpose, t);
+            } else {
+                let p = *self.data.foot_position(leg);
+                self.begin_press(leg, press.purpose, t, &p, true);
+            }
             return Ok(true);
         }
         let reason = RejectReason::SlidUnderLoad {

@@ -514,6 +514,15 @@ pub const PRESS_CONE_FRACTION: f64 = 0.8;
 /// trunk shifted forward, lifted off under a 46 N command, and the robot fell.
 pub const REACH_FRACTION: f64 = 0.97;
 
+/// The highest height (world z, m) of a hip flexion joint at horizontal position `hip_xy_W`
+/// (world, m) that keeps the foot centre `foot_W` (world, m) within `reach_m` of it:
+/// `foot_z + sqrt(reach² − d²)`, `d` the horizontal distance; `None` when the foot lies
+/// `reach_m` or farther away horizontally (no height reaches it).
+fn highest_hip(reach_m: f64, hip_xy_W: &Vector2<f64>, foot_W: &Vector3<f64>) -> Option<f64> {
+    let d2 = (hip_xy_W - foot_W.xy()).norm_squared();
+    (d2 < reach_m * reach_m).then(|| foot_W.z + (reach_m * reach_m - d2).sqrt())
+}
+
 /// The haptic crawl: stepped once per control tick with one [`RobotState`], it returns
 /// the joint torques and the events of the tick.
 #[derive(Debug)]
@@ -827,10 +836,8 @@ impl HapticCrawl {
             let p_BH =
                 X_WB.inverse_transform_point(&nalgebra::Point3::from(X_WH.translation.vector));
             let offset = R_WB * p_BH.coords;
-            let foot = feet[leg.index()];
-            let d2 = (xy_W + offset.xy() - foot.xy()).norm_squared();
-            if d2 < e * e {
-                z = z.min(foot.z + (e * e - d2).sqrt() - offset.z);
+            if let Some(hip_z) = highest_hip(e, &(xy_W + offset.xy()), &feet[leg.index()]) {
+                z = z.min(hip_z - offset.z);
             }
         }
         z
@@ -863,14 +870,11 @@ impl HapticCrawl {
             let Some(X_WH) = self.data.joint_pose(leg, 1) else {
                 continue;
             };
-            // Foot relative to its hip flexion joint, world, m (the foot below the hip).
-            let v = self.data.foot_position(leg) - X_WH.translation.vector;
-            let d2 = v.x * v.x + v.y * v.y;
-            if d2 >= e * e {
-                continue;
+            let hip = X_WH.translation.vector;
+            if let Some(hip_z) = highest_hip(e, &hip.xy(), self.data.foot_position(leg)) {
+                // The base may stand this much higher (negative: lower) than now.
+                cap = cap.min(state.p_WB.z + hip_z - hip.z);
             }
-            // The base may stand this much higher (negative: lower) than now.
-            cap = cap.min(state.p_WB.z + (e * e - d2).sqrt() + v.z);
         }
         if trunk.p_WB.z > cap {
             trunk.p_WB.z = cap;

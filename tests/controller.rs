@@ -261,3 +261,64 @@ fn settings_are_validated_and_serde() {
         s
     );
 }
+
+#[test]
+fn a_swing_commands_vertical_limits_scale_its_impedance_force_and_bad_ones_are_refused() {
+    use haptic_foothold::wbc::VerticalForceLimits;
+    let mut c = controller();
+    let global = c.settings().max_swing_impedance_force_n;
+    let mut input = standing_input(FrictionCone::exact(Vector3::z(), 0.8).unwrap());
+    c.prepare(&input.state).unwrap();
+    // Targets far up and far down (beyond the global limit), a little sideways.
+    for dir in [Vector3::new(0.3, 0.0, 1.0), Vector3::new(0.3, 0.0, -1.0)] {
+        let base = SwingCommand {
+            stiffness: Matrix3::identity() * 1e5,
+            pushes_on_ground: true,
+            ..SwingCommand::impedance(
+                *c.data().foot_position(Leg::LeftFront) + dir,
+                Vector3::zeros(),
+                0.0,
+                0.0,
+            )
+        };
+        for (lift, press) in [
+            (0.2 * global, 0.4 * global),
+            (4.0 * global, 4.0 * global),
+            (0.0, 0.0),
+        ] {
+            input.legs[0] = LegCommand::Swing(base.with_vertical_limits(VerticalForceLimits {
+                lift_n: lift,
+                press_n: press,
+            }));
+            let out = c.step(&input).unwrap().clone();
+            let F = -out.external[0].unwrap().f_W;
+            let bound = if dir.z > 0.0 { lift } else { press };
+            let expected_z = bound.min(global * dir.z.abs() / dir.norm());
+            assert!(
+                (F.z.abs() - expected_z).abs() < 1e-9 * global.max(1.0),
+                "limits ({lift}, {press}), target {dir:?}: vertical force {}",
+                F.z
+            );
+            // The direction is kept.
+            assert!(
+                F.norm() < 1e-12 || (F.normalize() - dir.normalize()).norm() < 1e-3,
+                "{F:?}"
+            );
+        }
+    }
+    let before = c.output().tau;
+    for bad in [-1.0, f64::NAN, f64::INFINITY] {
+        input.legs[0] = LegCommand::Swing(
+            SwingCommand::impedance(Vector3::zeros(), Vector3::zeros(), 100.0, 1.0)
+                .with_vertical_limits(VerticalForceLimits {
+                    lift_n: bad,
+                    press_n: 1.0,
+                }),
+        );
+        assert!(
+            c.command(&input.trunk, &input.legs).is_err(),
+            "{bad} accepted"
+        );
+        assert_eq!(c.output().tau, before, "{bad} changed the output");
+    }
+}

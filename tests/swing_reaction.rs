@@ -280,3 +280,157 @@ fn the_stance_inertia_feedforward_makes_the_feet_push_as_commanded() {
         assert!(rms_on < 0.25, "{file}: {rms_on}");
     }
 }
+
+/// The compact robot on three feet (left hind lifted) on the flat start area of a walk's
+/// world, its centre of mass the gait's margin inside the edge opposite the diagonal
+/// foot (right front), so that foot carries a small share of the weight, as on a
+/// crawl's marginal stance. The lifted foot's target jumps 5 cm up and back every
+/// 0.25 s (a probe's retracts between touches), with the swing's stiffness and damping;
+/// with `capped`, its vertical impedance force is bounded by
+/// [`haptic_foothold::locomotion::ProbeDriver::swing_force_cap`] as the crawl bounds it.
+/// Returns the smallest commanded and true normal force of the diagonal foot after the
+/// first jump, N, the force floor of its cone ([`haptic_foothold::wbc::apex_offset`]),
+/// N, and the swing foot's vertical travel, m.
+#[cfg(feature = "sim")]
+fn retracting(capped: bool) -> (f64, f64, f64, f64) {
+    use haptic_foothold::FrictionCone;
+    use haptic_foothold::locomotion::ProbeDriver;
+    use haptic_foothold::sim::{WalkSettings, walk_world};
+    use haptic_foothold::wbc::{Controller, LegCommand, SwingCommand, TrunkTarget, apex_offset};
+    use nalgebra::Vector2;
+
+    let path = format!("{}/assets/compact.toml", env!("CARGO_MANIFEST_DIR"));
+    let file = RobotFile::load(&path).unwrap();
+    let model = file.model().unwrap();
+    let settings = WalkSettings::default();
+    let resolved = settings.resolve(&model, &file.gait).unwrap();
+    let mut world = walk_world(&model, &settings, &resolved).unwrap();
+    let cs = resolved.controller.clone();
+    let mut controller = Controller::new(model.clone(), cs.clone()).unwrap();
+    let mut probe = ProbeDriver::new(
+        Leg::LeftHind,
+        model.total_mass(),
+        resolved.explorer,
+        resolved.probe.clone(),
+        cs.stance.clone(),
+    )
+    .unwrap();
+    let mu = settings.terrain.start_mu;
+    let cone = FrictionCone::exact(Vector3::z(), mu).unwrap();
+    let (swing_leg, diagonal) = (Leg::LeftHind, Leg::RightFront);
+    let feet = world.ground_truth().feet.map(|f| f.p_WF);
+    let start = world.ground_truth().state;
+    // The edge opposite the diagonal foot (left front to right hind), and the point the
+    // gait's margin inside it, toward the diagonal foot.
+    let (a, b) = (
+        feet[Leg::LeftFront.index()].xy(),
+        feet[Leg::RightHind.index()].xy(),
+    );
+    let d = feet[diagonal.index()].xy();
+    let mid = (a + b) / 2.0;
+    let along = (b - a).normalize();
+    let inward = {
+        let n = Vector2::new(-along.y, along.x);
+        if n.dot(&(d - mid)) > 0.0 { n } else { -n }
+    };
+    // The crawl's placement: the gait's margin plus the room for each support foot's
+    // force floor ([`haptic_foothold::planning::force_floor_margin`]).
+    let s = &cs.stance;
+    let narrowed = (mu.atan() - s.friction_margin_rad).tan();
+    let floor = apex_offset(
+        s.friction_model,
+        narrowed,
+        s.force_error_n,
+        s.max_normal_force_n,
+    );
+    let weight = model.total_mass() * haptic_foothold::wbc::model::STANDARD_GRAVITY;
+    let tri = [a, b, d];
+    let room = haptic_foothold::planning::force_floor_margin(&tri, [floor; 3], weight);
+    let com_xy = mid + inward * (resolved.gait.com_margin_m + room);
+    let com0 = {
+        let mut data = model.make_data();
+        model
+            .update(&mut data, &start.p_WB, &start.R_WB, &start.q)
+            .unwrap();
+        *data.com()
+    };
+    let mut trunk = TrunkTarget::hold(start.p_WB, start.R_WB);
+    let mut legs = [LegCommand::Stance(cone); 4];
+    let g = &resolved.gait;
+    let p0 = feet[swing_leg.index()];
+    let dt = world.settings().physics.control_period_s;
+    let (mut min_cmd, mut min_true) = (f64::INFINITY, f64::INFINITY);
+    let (mut z_lo, mut z_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut cap = None;
+    let mut t = 0.0_f64;
+    while t < 4.5 {
+        // 1.5 s: shift the trunk; 0.3 s: lift; then the target jumps.
+        let s = (t / 1.5).min(1.0);
+        let shift = (com_xy - com0.xy()) * s;
+        trunk.p_WB = Vector3::new(start.p_WB.x + shift.x, start.p_WB.y + shift.y, start.p_WB.z);
+        let state = world.sense();
+        controller.prepare(&state).unwrap();
+        if t >= 1.5 {
+            let lift = ((t - 1.5) / 0.3).min(1.0) * g.swing_clearance_m;
+            let up = t >= 2.0 && ((t - 2.0) / 0.25).floor() as i64 % 2 == 0;
+            let target = p0 + Vector3::z() * (lift + if up { 0.05 } else { 0.0 });
+            let mut sc = SwingCommand::impedance(
+                target,
+                Vector3::zeros(),
+                g.swing_stiffness_npm,
+                g.swing_damping_nspm,
+            );
+            if capped {
+                if cap.is_none() {
+                    legs[swing_leg.index()] = LegCommand::Swing(sc);
+                    cap = probe.swing_force_cap(
+                        &model,
+                        controller.data(),
+                        &legs,
+                        swing_leg,
+                        cs.max_swing_impedance_force_n,
+                    );
+                    assert!(cap.is_some(), "the stance holds the robot");
+                }
+                sc = sc.with_vertical_limits(cap.unwrap());
+            }
+            legs[swing_leg.index()] = LegCommand::Swing(sc);
+        }
+        let out = controller.command(&trunk, &legs).unwrap().clone();
+        world.apply(&out.tau).unwrap();
+        world.step_control_period().unwrap();
+        t += dt;
+        if t > 2.0 {
+            let truth = world.ground_truth();
+            if let Some(f) = &out.forces {
+                min_cmd = min_cmd.min(f.f_W[diagonal.index()].z);
+            }
+            min_true = min_true.min(truth.feet[diagonal.index()].normal_force());
+            let z = truth.feet[swing_leg.index()].p_WF.z;
+            z_lo = z_lo.min(z);
+            z_hi = z_hi.max(z);
+        }
+    }
+    assert!(!world.record().fell);
+    (min_cmd, min_true, floor, z_hi - z_lo)
+}
+
+#[cfg(feature = "sim")]
+#[test]
+fn a_lifted_foot_bounded_by_the_stance_keeps_the_diagonal_foot_above_its_force_floor() {
+    let (cmd_free, true_free, floor, travel_free) = retracting(false);
+    let (cmd_cap, true_cap, _, travel_cap) = retracting(true);
+    println!(
+        "unbounded: diagonal foot commanded >= {cmd_free:.2} N, true >= {true_free:.2} N, swing travel {:.1} mm",
+        travel_free * 1e3
+    );
+    println!(
+        "bounded:   diagonal foot commanded >= {cmd_cap:.2} N, true >= {true_cap:.2} N, swing travel {:.1} mm; floor {floor:.2} N",
+        travel_cap * 1e3
+    );
+    // The case the bound is for: without it the retracts take the foot below its floor.
+    assert!(cmd_free < floor, "{cmd_free} against the floor {floor}");
+    assert!(cmd_cap >= floor, "{cmd_cap} against the floor {floor}");
+    // The bounded foot still moves most of its 5 cm.
+    assert!(travel_cap > 0.03, "{travel_cap}");
+}

@@ -40,7 +40,7 @@ use crate::planning::{
 };
 use crate::wbc::{
     Controller, Leg, LegCommand, LegForceObserver, RobotData, RobotModel, RobotState, StanceForces,
-    SwingCommand, TrunkTarget, WbcError, narrowed_mu,
+    SwingCommand, TrunkTarget, VerticalForceLimits, WbcError, narrowed_mu,
 };
 
 /// Capacity of a tick's event queue (a tick emits at most four).
@@ -558,6 +558,9 @@ pub struct HapticCrawl {
     last_time_s: Option<f64>,
     last_slides: u32,
     was_saturated: bool,
+    /// The lifted leg and the bounds of its vertical impedance force, computed when it
+    /// lifted ([`ProbeDriver::swing_force_cap`]; `None` inside: no bound could be given).
+    swing_cap: Option<(Leg, Option<VerticalForceLimits>)>,
     output: TickOutput,
 }
 
@@ -614,6 +617,7 @@ impl HapticCrawl {
             last_time_s: None,
             last_slides: 0,
             was_saturated: false,
+            swing_cap: None,
             output: TickOutput {
                 time_s: f64::NAN,
                 tau: nalgebra::SVector::zeros(),
@@ -742,6 +746,7 @@ impl HapticCrawl {
         }
         self.guard_reach(state);
         self.guard_swing_targets();
+        self.guard_swing_force();
         let trunk = self
             .trunk
             .unwrap_or(TrunkTarget::hold(state.p_WB, state.R_WB));
@@ -879,6 +884,36 @@ impl HapticCrawl {
         if trunk.p_WB.z > cap {
             trunk.p_WB.z = cap;
             trunk.v_WB.z = trunk.v_WB.z.min(0.0);
+        }
+    }
+
+    /// Bounds the lifted leg's vertical impedance force ([`SwingCommand::vertical_limits`])
+    /// by what the three stance feet hold with every foot keeping its force floor
+    /// ([`ProbeDriver::swing_force_cap`], three SOCPs once per lift, counted in
+    /// [`TickOutput::extra_solves`]). With four feet down, or two legs lifted (a stop
+    /// holding both), nothing is bounded and the cap is forgotten.
+    fn guard_swing_force(&mut self) {
+        let mut lifted = Leg::ALL
+            .into_iter()
+            .filter(|l| matches!(self.legs[l.index()], LegCommand::Swing(_)));
+        let (Some(leg), None) = (lifted.next(), lifted.next()) else {
+            self.swing_cap = None;
+            return;
+        };
+        let cap = match self.swing_cap {
+            Some((l, cap)) if l == leg => cap,
+            _ => {
+                let max_n = self.controller.settings().max_swing_impedance_force_n;
+                let cap =
+                    self.probe
+                        .swing_force_cap(&self.model, &self.data, &self.legs, leg, max_n);
+                self.output.extra_solves += 3;
+                self.swing_cap = Some((leg, cap));
+                cap
+            }
+        };
+        if let (Some(cap), LegCommand::Swing(sc)) = (cap, &mut self.legs[leg.index()]) {
+            sc.vertical_limits = Some(cap);
         }
     }
 

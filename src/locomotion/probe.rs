@@ -34,7 +34,7 @@ use crate::wbc::model::STANDARD_GRAVITY;
 use crate::wbc::{
     Leg, LegCommand, LegForceObserver, ObserverSettings, ProbeCapProblem, ProbeCapSolver,
     RobotData, RobotModel, RobotState, StanceContact, StanceForceSettings, StanceForceSolver,
-    StanceProblem, SwingCommand,
+    StanceProblem, SwingCommand, VerticalForceLimits,
 };
 
 /// Settings of a probing leg's driver.
@@ -305,6 +305,67 @@ impl ProbeDriver {
         };
         let s = self.cap_solver.max_normal_force(&problem).unwrap_or(0.0);
         s * self.settings.normal_force_safety
+    }
+
+    /// The bounds of the vertical impedance force, N, of `leg`'s foot (lifted: swinging
+    /// or probing) under which the stance feet of `legs` (all but `leg`) hold the weight
+    /// with every force inside its cone with the force-error room
+    /// ([`crate::wbc::StanceForceSettings::force_error_n`]): the largest downward
+    /// ([`VerticalForceLimits::lift_n`]: the foot pulled up) and upward
+    /// ([`VerticalForceLimits::press_n`]: the foot pushed down) force on the robot at the
+    /// foot the slide cap's SOCP finds ([`ProbeCapSolver::max_normal_force`], ratio 0)
+    /// times [`ProbeSettings::normal_force_safety`], each at most `max_n`. `None` when the
+    /// stance does not hold the robot even without such a force, or a solve fails (no
+    /// bound can be given). Three SOCPs.
+    ///
+    /// Why: a lifted leg pushes on the trunk with the opposite of the force it applies to
+    /// its foot. Standing on three feet, the foot diagonal to the lifted one carries the
+    /// part of the weight that the centre of mass's distance inside the opposite edge gives
+    /// it, and a pull down on the trunk at the lifted foot, beyond that edge, takes it away.
+    /// Seen on the compact robot (steep field, ×1 noise, seed 1001 at 5791011): the probing
+    /// foot's retracts between touches, at the controller's 30 N impedance limit, took the
+    /// diagonal foot, on a 0.5 rad tile of mu* 0.65, from 12–35 N to its 1 N floor again and
+    /// again; held there for 1.5 s it slid 10 cm, and the robot fell.
+    pub fn swing_force_cap(
+        &mut self,
+        model: &RobotModel,
+        data: &RobotData,
+        legs: &[LegCommand; 4],
+        leg: Leg,
+        max_n: f64,
+    ) -> Option<VerticalForceLimits> {
+        let contacts = stance_contacts(model, data, legs, Some(leg));
+        let weight = Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0);
+        self.stance_solver
+            .solve(&StanceProblem {
+                contacts,
+                p_WCom: *data.com(),
+                wrench_des: weight,
+                external: &[],
+                tracking: crate::wbc::Tracking::Exact,
+            })
+            .ok()?;
+        let p = *data.foot_position(leg);
+        let safety = self.settings.normal_force_safety;
+        let mut cap = [0.0; 2];
+        for (slot, sign) in cap.iter_mut().zip([-1.0, 1.0]) {
+            let problem = ProbeCapProblem {
+                contacts,
+                p_WCom: *data.com(),
+                wrench_des: weight,
+                p_W: p,
+                normal_W: Unit::new_unchecked(Vector3::z() * sign),
+                slide_dir_W: Vector3::x_axis(),
+                ratio: 0.0,
+                max_normal_force_n: max_n / safety,
+                other_external: &[],
+            };
+            *slot = (self.cap_solver.max_normal_force(&problem).ok()? * safety).min(max_n);
+        }
+        Some(VerticalForceLimits {
+            lift_n: cap[0],
+            press_n: cap[1],
+        })
     }
 
     /// The smallest normal-force cap set so far in this exploration, N (infinite before

@@ -191,6 +191,39 @@ pub struct SwingCommand {
     /// contact: the force then acts at the sphere foot's contact point `p_F - r n`, and
     /// the torques are those of that point (`None`: at the foot centre, for free swings).
     pub contact_normal_W: Option<Vector3<f64>>,
+    /// Bounds of the impedance force's (`K e + D ė`) vertical part, N, below
+    /// [`ControllerSettings::max_swing_impedance_force_n`] (`None`: that limit alone). A
+    /// leg pushes on the trunk with the opposite of the force it applies to its foot.
+    /// Standing on three feet, a lifted foot pulled up (the trunk pulled down at the hip,
+    /// beyond the support's edge) unloads the stance foot diagonal to it, and a foot pushed
+    /// down unloads the two beside it; a locomotion layer bounds each by what the stance
+    /// holds with every foot keeping its force floor
+    /// ([`crate::locomotion::ProbeDriver::swing_force_cap`]). The feed-forward `f_ff_W` is
+    /// not limited.
+    pub vertical_limits: Option<VerticalForceLimits>,
+}
+
+/// Bounds of the vertical (world z) part of a swing foot's impedance force, N, each at
+/// least 0 ([`SwingCommand::vertical_limits`]). A force beyond either is scaled down whole
+/// (its direction kept) until its vertical part meets the bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VerticalForceLimits {
+    /// The largest upward part (the foot pulled up, the trunk pulled down at the hip), N.
+    pub lift_n: f64,
+    /// The largest downward part (the foot pushed down, the trunk pushed up), N.
+    pub press_n: f64,
+}
+
+impl VerticalForceLimits {
+    /// `F` (N, world) scaled down whole until its vertical part is within the bounds.
+    pub fn apply(&self, F: Vector3<f64>) -> Vector3<f64> {
+        let bound = if F.z > 0.0 { self.lift_n } else { self.press_n };
+        if F.z.abs() > bound {
+            F * (bound / F.z.abs())
+        } else {
+            F
+        }
+    }
 }
 
 impl SwingCommand {
@@ -209,6 +242,7 @@ impl SwingCommand {
             f_ff_W: Vector3::zeros(),
             pushes_on_ground: false,
             contact_normal_W: None,
+            vertical_limits: None,
         }
     }
 
@@ -223,7 +257,15 @@ impl SwingCommand {
             f_ff_W,
             pushes_on_ground,
             contact_normal_W: None,
+            vertical_limits: None,
         }
+    }
+
+    /// The same command with its impedance force's vertical part bounded
+    /// ([`SwingCommand::vertical_limits`]).
+    pub fn with_vertical_limits(mut self, limits: VerticalForceLimits) -> Self {
+        self.vertical_limits = Some(limits);
+        self
     }
 
     /// Whether this is a swing under impedance alone: no feed-forward force, not pushing
@@ -507,8 +549,22 @@ impl Controller {
                         .chain(sc.stiffness.iter())
                         .chain(sc.damping.iter())
                         .chain(sc.f_ff_W.iter())
-                        .chain(sc.contact_normal_W.iter().flat_map(|n| n.iter())),
+                        .chain(sc.contact_normal_W.iter().flat_map(|n| n.iter()))
+                        .chain(
+                            sc.vertical_limits
+                                .iter()
+                                .flat_map(|l| [&l.lift_n, &l.press_n]),
+                        ),
                 )?;
+                if let Some(l) = sc.vertical_limits
+                    && (l.lift_n < 0.0 || l.press_n < 0.0)
+                {
+                    return Err(WbcError::OutOfRange {
+                        what: "swing command vertical_limits",
+                        value: l.lift_n.min(l.press_n),
+                        allowed: "at least 0 N",
+                    });
+                }
             }
         }
         let input = &state;
@@ -548,6 +604,9 @@ impl Controller {
                     let limit = self.settings.max_swing_impedance_force_n;
                     if F_imp.norm() > limit {
                         F_imp *= limit / F_imp.norm();
+                    }
+                    if let Some(l) = &sc.vertical_limits {
+                        F_imp = l.apply(F_imp);
                     }
                     let F = F_imp + sc.f_ff_W;
                     let mut tau_leg = J.transpose() * F + self.data.gravity_torques(leg);

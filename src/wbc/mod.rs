@@ -30,7 +30,7 @@ pub mod state;
 
 pub use controller::{
     Controller, ControllerInput, ControllerOutput, ControllerSettings, LegCommand, SwingCommand,
-    TrunkTarget,
+    TrunkTarget, VerticalForceLimits,
 };
 pub use error::WbcError;
 pub use model::{

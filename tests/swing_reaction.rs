@@ -92,24 +92,37 @@ fn leg_momentum_matches_the_com_derivative_the_mass_matrix_and_the_hip_momentum(
     }
 }
 
+/// The compact robot, the default walk settings resolved for it, and the walk's world
+/// (the robot standing on the flat start area).
 #[cfg(feature = "sim")]
-/// A hind leg of the compact robot swung back and forth in the air at the gait's stride and
-/// swing speed while the other three stand (flat start area of a walk's world, trunk
-/// shifted over the stance triangle first). Returns the largest trunk angular rate, rad/s,
-/// and the smallest true normal force of a stance foot, N, during the swing.
-fn rocking(feedforward: bool) -> (f64, f64) {
-    use haptic_foothold::FrictionCone;
+fn compact_on_walk_start() -> (
+    RobotModel,
+    haptic_foothold::sim::WalkSettings,
+    haptic_foothold::locomotion::ResolvedSettings,
+    haptic_foothold::sim::SimWorld,
+) {
     use haptic_foothold::sim::{WalkSettings, walk_world};
-    use haptic_foothold::wbc::{
-        Controller, ControllerInput, LegCommand, SwingCommand, TrunkTarget,
-    };
-
     let path = format!("{}/assets/compact.toml", env!("CARGO_MANIFEST_DIR"));
     let file = RobotFile::load(&path).unwrap();
     let model = file.model().unwrap();
     let settings = WalkSettings::default();
     let resolved = settings.resolve(&model, &file.gait).unwrap();
-    let mut world = walk_world(&model, &settings, &resolved).unwrap();
+    let world = walk_world(&model, &settings, &resolved).unwrap();
+    (model, settings, resolved, world)
+}
+
+/// A hind leg of the compact robot swung back and forth in the air at the gait's stride and
+/// swing speed while the other three stand (flat start area of a walk's world, trunk
+/// shifted over the stance triangle first). Returns the largest trunk angular rate, rad/s,
+/// and the smallest true normal force of a stance foot, N, during the swing.
+#[cfg(feature = "sim")]
+fn rocking(feedforward: bool) -> (f64, f64) {
+    use haptic_foothold::FrictionCone;
+    use haptic_foothold::wbc::{
+        Controller, ControllerInput, LegCommand, SwingCommand, TrunkTarget,
+    };
+
+    let (model, settings, resolved, mut world) = compact_on_walk_start();
     let mut cs = resolved.controller.clone();
     cs.swing_reaction_feedforward = feedforward;
     let mut controller = Controller::new(model.clone(), cs).unwrap();
@@ -295,16 +308,10 @@ fn the_stance_inertia_feedforward_makes_the_feet_push_as_commanded() {
 fn retracting(capped: bool) -> (f64, f64, f64, f64) {
     use haptic_foothold::FrictionCone;
     use haptic_foothold::locomotion::ProbeDriver;
-    use haptic_foothold::sim::{WalkSettings, walk_world};
     use haptic_foothold::wbc::{Controller, LegCommand, SwingCommand, TrunkTarget, apex_offset};
     use nalgebra::Vector2;
 
-    let path = format!("{}/assets/compact.toml", env!("CARGO_MANIFEST_DIR"));
-    let file = RobotFile::load(&path).unwrap();
-    let model = file.model().unwrap();
-    let settings = WalkSettings::default();
-    let resolved = settings.resolve(&model, &file.gait).unwrap();
-    let mut world = walk_world(&model, &settings, &resolved).unwrap();
+    let (model, settings, resolved, mut world) = compact_on_walk_start();
     let cs = resolved.controller.clone();
     let mut controller = Controller::new(model.clone(), cs.clone()).unwrap();
     let mut probe = ProbeDriver::new(

@@ -278,17 +278,7 @@ impl ProbeDriver {
     ) -> f64 {
         let contacts = stance_contacts(model, data, legs, Some(leg));
         let weight = Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0);
-        let holds = self
-            .stance_solver
-            .solve(&StanceProblem {
-                contacts,
-                p_WCom: *data.com(),
-                wrench_des: weight,
-                external: &[],
-                tracking: crate::wbc::Tracking::Exact,
-            })
-            .is_ok();
-        if !holds {
+        if !self.holds_weight(&contacts, data) {
             return 0.0;
         }
         let r = model.leg(leg).foot_radius.unwrap_or(0.0);
@@ -336,15 +326,9 @@ impl ProbeDriver {
     ) -> Option<VerticalForceLimits> {
         let contacts = stance_contacts(model, data, legs, Some(leg));
         let weight = Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0);
-        self.stance_solver
-            .solve(&StanceProblem {
-                contacts,
-                p_WCom: *data.com(),
-                wrench_des: weight,
-                external: &[],
-                tracking: crate::wbc::Tracking::Exact,
-            })
-            .ok()?;
+        if !self.holds_weight(&contacts, data) {
+            return None;
+        }
         let p = *data.foot_position(leg);
         let safety = self.settings.normal_force_safety;
         let mut cap = [0.0; 2];
@@ -366,6 +350,20 @@ impl ProbeDriver {
             lift_n: cap[0],
             press_n: cap[1],
         })
+    }
+
+    /// Whether `contacts` hold the robot's weight (the wrench `[0, 0, W, 0, 0, 0]` about
+    /// the centre of mass of `data`) exactly, inside their cones: one SOCP.
+    fn holds_weight(&mut self, contacts: &[Option<StanceContact>; 4], data: &RobotData) -> bool {
+        self.stance_solver
+            .solve(&StanceProblem {
+                contacts: *contacts,
+                p_WCom: *data.com(),
+                wrench_des: Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0),
+                external: &[],
+                tracking: crate::wbc::Tracking::Exact,
+            })
+            .is_ok()
     }
 
     /// The smallest normal-force cap set so far in this exploration, N (infinite before

@@ -441,3 +441,60 @@ fn a_lifted_foot_bounded_by_the_stance_keeps_the_diagonal_foot_above_its_force_f
     // The bounded foot still moves most of its 5 cm.
     assert!(travel_cap > 0.03, "{travel_cap}");
 }
+
+/// In a walk (both robots, default field, seed 0) the crawl bounds each lifted leg from
+/// its stance: over the first 40 s, every tick with one leg lifted carries its
+/// `vertical_limits`, within the controller's own limit; with the centre of mass where
+/// the crawl puts it the compact robot's lift bound is below that limit (the stance, not
+/// the controller, decides it).
+#[cfg(feature = "sim")]
+#[test]
+fn the_crawl_bounds_every_lifted_leg_from_its_stance() {
+    use haptic_foothold::sim::{WalkDriver, WalkSettings};
+    use haptic_foothold::wbc::LegCommand;
+    for (name, binds) in [("quadruped.toml", false), ("compact.toml", true)] {
+        let path = format!("{}/assets/{name}", env!("CARGO_MANIFEST_DIR"));
+        let file = RobotFile::load(&path).unwrap();
+        let model = file.model().unwrap();
+        let settings = WalkSettings::default();
+        let mut d = WalkDriver::new(&model, &file.gait, &settings).unwrap();
+        let max = settings
+            .resolve(&model, &file.gait)
+            .unwrap()
+            .controller
+            .max_swing_impedance_force_n;
+        let (mut lifted_ticks, mut lowest_lift) = (0, f64::INFINITY);
+        while d.tick(&mut |_| {}, None).unwrap() && d.world().time() < 40.0 {
+            let out = d.crawl().last_output();
+            let swings: Vec<_> = out
+                .legs
+                .iter()
+                .filter_map(|l| match l {
+                    LegCommand::Swing(sc) => Some(*sc),
+                    LegCommand::Stance(_) => None,
+                })
+                .collect();
+            if let [sc] = swings[..] {
+                lifted_ticks += 1;
+                let Some(l) = sc.vertical_limits else {
+                    panic!(
+                        "{name}: a lifted leg without bounds at {} s",
+                        d.world().time()
+                    );
+                };
+                assert!(
+                    (0.0..=max).contains(&l.lift_n) && (0.0..=max).contains(&l.press_n),
+                    "{name}: {l:?} against {max}"
+                );
+                lowest_lift = lowest_lift.min(l.lift_n);
+            }
+        }
+        println!(
+            "{name}: {lifted_ticks} ticks lifted, lowest lift bound {lowest_lift:.2} N of {max:.2} N"
+        );
+        assert!(lifted_ticks > 1000, "{name}: {lifted_ticks}");
+        if binds {
+            assert!(lowest_lift < max, "{name}: {lowest_lift} against {max}");
+        }
+    }
+}

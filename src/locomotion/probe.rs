@@ -277,7 +277,7 @@ impl ProbeDriver {
         press: &PressRequest,
     ) -> f64 {
         let contacts = stance_contacts(model, data, legs, Some(leg));
-        let weight = Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0);
+        let weight = self.weight_wrench();
         if !self.holds_weight(&contacts, data) {
             return 0.0;
         }
@@ -313,7 +313,8 @@ impl ProbeDriver {
     /// part of the weight that the centre of mass's distance inside the opposite edge gives
     /// it, and a pull down on the trunk at the lifted foot, beyond that edge, takes it away.
     /// Seen on the compact robot (steep field, ×1 noise, seed 1001 at 5791011): the probing
-    /// foot's retracts between touches, at the controller's 30 N impedance limit, took the
+    /// foot's retracts between touches, at the controller's impedance limit (11.8 N on that
+    /// robot: 30 N scaled by the mass ratio), took the
     /// diagonal foot, on a 0.5 rad tile of mu* 0.65, from 12–35 N to its 1 N floor again and
     /// again; held there for 1.5 s it slid 10 cm, and the robot fell.
     pub fn swing_force_cap(
@@ -325,7 +326,7 @@ impl ProbeDriver {
         max_n: f64,
     ) -> Option<VerticalForceLimits> {
         let contacts = stance_contacts(model, data, legs, Some(leg));
-        let weight = Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0);
+        let weight = self.weight_wrench();
         if !self.holds_weight(&contacts, data) {
             return None;
         }
@@ -359,11 +360,17 @@ impl ProbeDriver {
             .solve(&StanceProblem {
                 contacts: *contacts,
                 p_WCom: *data.com(),
-                wrench_des: Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0),
+                wrench_des: self.weight_wrench(),
                 external: &[],
                 tracking: crate::wbc::Tracking::Exact,
             })
             .is_ok()
+    }
+
+    /// The wrench that holds the robot's weight, `[0, 0, W, 0, 0, 0]` (N; N·m about the
+    /// centre of mass), world.
+    fn weight_wrench(&self) -> Vector6<f64> {
+        Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0)
     }
 
     /// The smallest normal-force cap set so far in this exploration, N (infinite before
@@ -490,7 +497,7 @@ impl ProbeDriver {
         let Some(mut job) = self.job else {
             return Ok(());
         };
-        let weight = Vector6::new(0.0, 0.0, self.weight_n, 0.0, 0.0, 0.0);
+        let weight = self.weight_wrench();
         let max = self.explorer.settings().slide.max_normal_force_n;
         let finished = if job.next == 0 {
             // Does the stance hold the robot without the probe at all?

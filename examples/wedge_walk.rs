@@ -174,14 +174,21 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         .resolve(&model, &robot.gait)
         .map_err(|e| format!("invalid settings for {}: {e}", robot_path.display()))?;
     let (length, width) = stance_size(&resolved.gait.nominal_feet_B);
+    let roll_mm: Vec<String> = resolved
+        .gait
+        .stance_roll_B
+        .iter()
+        .map(|r| format!("{:.1}", 1e3 * r[0].hypot(r[1])))
+        .collect();
     println!(
-        "Robot {}: {:.2} kg, body height {:.3} m, stride {:.3} m, stance {:.3} x {:.3} m",
+        "Robot {}: {:.2} kg, body height {:.3} m, stride {:.3} m, stance {:.3} x {:.3} m, stance roll {} mm (LF RF LH RH)",
         robot_path.display(),
         model.total_mass(),
         resolved.gait.body_height_m,
         resolved.gait.stride_m,
         length,
         width,
+        roll_mm.join(" "),
     );
     println!(
         "Wedge walk: seed {}, {:.1} m, {} (inclination {:?} rad, mu {:?}, tiles {} m)",

@@ -259,7 +259,9 @@ fn a_flat_foothold_that_holds_its_cone_passes_the_press() {
 /// noise (README, the landing press).
 #[test]
 fn a_foot_on_a_step_corner_is_rejected_by_the_reversed_press() {
-    let x_edge = -0.267 - 0.008;
+    // LH lands under its swing's aim at x = -0.261 (before the landing descended under
+    // the aim, at -0.267, 6 mm behind it): the edge is 8 mm behind that.
+    let x_edge = -0.261 - 0.008;
     let low = TileSpec {
         center_xy_m: [0.5 * (x_edge - 0.11), 0.22],
         size_xy_m: [-0.11 - x_edge, 0.3],

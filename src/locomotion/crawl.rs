@@ -380,6 +380,55 @@ enum Phase {
     Stopped,
 }
 
+/// A standing foot's contact roll over one stance, heading frame x-y (x along the
+/// heading, y to its left), m, from where the stance began: a sphere foot rolls along
+/// the ground as the base moves over it and the shank turns (the foot centre moves with
+/// the contact). On flat ground the crate's robot's feet rolled 7.3–10.5 mm forward per
+/// stance, the compact robot's 5.1–6.5 mm, after up to 2 mm backward at the stance's
+/// start (seed 0, 100–200 s).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StanceRoll {
+    /// From the stance's start to its end, m.
+    pub travel_B: [f64; 2],
+    /// The centre of the smallest axis-aligned box holding the contact's path, m.
+    pub centre_B: [f64; 2],
+    /// That box's half sizes, m.
+    pub half_extent_B: [f64; 2],
+}
+
+impl StanceRoll {
+    /// The roll of a stance that travels `travel_B` (m) in a straight line: the gait's
+    /// derived [`super::settings::ResolvedGait::stance_roll_B`], before a stance was
+    /// measured.
+    pub fn derived(travel_B: [f64; 2]) -> Self {
+        Self {
+            travel_B,
+            centre_B: travel_B.map(|t| 0.5 * t),
+            half_extent_B: travel_B.map(|t| 0.5 * t.abs()),
+        }
+    }
+
+    /// Extends the path by a point `d` (m, from the stance's start), its new end.
+    fn add(&mut self, d: [f64; 2]) {
+        for ((c, h), x) in self.centre_B.iter_mut().zip(&mut self.half_extent_B).zip(d) {
+            let lo = (*c - *h).min(x);
+            let hi = (*c + *h).max(x);
+            *c = 0.5 * (lo + hi);
+            *h = 0.5 * (hi - lo);
+        }
+        self.travel_B = d;
+    }
+}
+
+/// A stance's roll being measured: the shank's orientation (world) and the foothold's
+/// normal when it began, and the path so far.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RollTrack {
+    shank0: UnitQuaternion<f64>,
+    normal: Unit<Vector3<f64>>,
+    roll: StanceRoll,
+}
+
 /// The press test of a landed foot on an explored foothold.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Press {
@@ -561,6 +610,14 @@ pub struct HapticCrawl {
     /// The lifted leg and the bounds of its vertical impedance force, computed when it
     /// lifted ([`ProbeDriver::swing_force_cap`]; `None` inside: no bound could be given).
     swing_cap: Option<(Leg, Option<VerticalForceLimits>)>,
+    /// Per leg, while it stands on a foothold it landed on: its shank's orientation
+    /// (world) when the stance began and the foothold's normal.
+    stance_shank: [Option<RollTrack>; 4],
+    /// Per leg, its contact's roll over its last whole stance (`None` before one was
+    /// measured).
+    measured_roll: [Option<StanceRoll>; 4],
+    /// The feet's sphere radius, m (0 for point feet).
+    foot_radius_m: f64,
     output: TickOutput,
 }
 
@@ -618,6 +675,9 @@ impl HapticCrawl {
             last_slides: 0,
             was_saturated: false,
             swing_cap: None,
+            stance_shank: [None; 4],
+            measured_roll: [None; 4],
+            foot_radius_m: facts.foot_radius_m,
             output: TickOutput {
                 time_s: f64::NAN,
                 tau: nalgebra::SVector::zeros(),
@@ -744,6 +804,7 @@ impl HapticCrawl {
                 }
             }
         }
+        self.measure_roll();
         self.guard_reach(state);
         self.guard_swing_targets();
         self.guard_swing_force();
@@ -1075,6 +1136,68 @@ impl HapticCrawl {
         Ok(())
     }
 
+    /// The stance roll of `leg` the crawl lands with (heading frame, m): the one measured
+    /// over its last whole stance on a landed foothold, or before one was measured the
+    /// one the gait derives ([`StanceRoll::derived`]).
+    pub fn stance_roll(&self, leg: Leg) -> StanceRoll {
+        self.measured_stance_roll(leg)
+            .unwrap_or_else(|| StanceRoll::derived(self.settings.gait.stance_roll_B[leg.index()]))
+    }
+
+    /// `leg`'s contact roll over its last whole stance on a landed foothold; `None`
+    /// before its first such stance ended.
+    pub fn measured_stance_roll(&self, leg: Leg) -> Option<StanceRoll> {
+        self.measured_roll[leg.index()]
+    }
+
+    /// Follows each standing leg's roll (the shank's turn since its stance began, `r θ ×
+    /// n`: `θ` the shank's rotation vector, `n` the foothold's normal; a noise of
+    /// 0.005 rad in the orientation is 0.1 mm of roll on a 0.02 m foot) and ends the
+    /// measurement of a leg whose stance ended this tick.
+    fn measure_roll(&mut self) {
+        let yaw = self.data.base_pose().rotation.euler_angles().2;
+        let to_heading = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -yaw);
+        for leg in Leg::ALL {
+            let i = leg.index();
+            let Some(track) = self.stance_shank[i].as_mut() else {
+                continue;
+            };
+            if !matches!(self.legs[i], LegCommand::Stance(_)) {
+                self.measured_roll[i] = Some(track.roll);
+                self.stance_shank[i] = None;
+                continue;
+            }
+            let Some(x) = self.data.joint_pose(leg, 2) else {
+                continue;
+            };
+            let theta = (x.rotation * track.shank0.inverse()).scaled_axis();
+            let d = to_heading * (theta.cross(&track.normal) * self.foot_radius_m);
+            track.roll.add([d.x, d.y]);
+        }
+    }
+
+    /// Where `leg`'s foot centre lands on an explored foothold whose slides were made
+    /// with the foot centre at `stand` (world, m): the centre of the leg's stance roll's
+    /// path ([`HapticCrawl::stance_roll`], turned by the step's heading `yaw_rad`) behind
+    /// it, along the foothold's plane (`cone`'s normal). Over the stance the contact then
+    /// rolls about the explored point (about half a roll behind it to half a roll ahead)
+    /// instead of from the point to a whole roll ahead: on the compact robot a foot
+    /// landed 5.7 mm short of a tile boundary rolled 5.8 mm onto the next tile (mu* 0.337
+    /// under an estimate of 0.545; every `[sensors]` value ×3, seed 1002 at 39eab94).
+    fn roll_centred(
+        &self,
+        leg: Leg,
+        stand: &Vector3<f64>,
+        cone: &FrictionCone,
+        yaw_rad: f64,
+    ) -> Vector3<f64> {
+        let [x, y] = self.stance_roll(leg).centre_B;
+        let back = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad)
+            * Vector3::new(-x, -y, 0.0);
+        let n = cone.normal().into_inner();
+        stand + (back - n * n.dot(&back))
+    }
+
     /// Advances the phase machine; true when another transition should run this tick.
     fn advance(&mut self, state: &RobotState) -> Result<bool> {
         let t = state.time_s;
@@ -1154,9 +1277,15 @@ impl HapticCrawl {
                     AfterSwing::Land(purpose, expected) => {
                         self.detector.reset();
                         self.landing_observer.set_leg(leg);
+                        // The descent starts at the foot's height but under the swing's
+                        // aim, not under wherever the foot lags it: the impedance closes
+                        // the lag on the way down, and the foot lands where it was sent
+                        // (from under the foot, the crate's robot's front feet landed
+                        // 2–3 mm behind an explored foothold's aim).
+                        let foot = self.data.foot_position(leg);
                         self.phase = Phase::Land {
                             t0: t,
-                            start: *self.data.foot_position(leg),
+                            start: Vector3::new(p.x, p.y, foot.z),
                             purpose,
                             expected,
                         };
@@ -1229,10 +1358,13 @@ impl HapticCrawl {
                 match decision {
                     Decision::Accepted(cone) | Decision::Reused(cone) => {
                         // The touches and slides leave the foot off the foothold's centre:
-                        // step back onto the centre of the touches.
-                        let centre = estimate
+                        // step back onto the stand point where the slides were made, half
+                        // a stance roll behind it, so that the contact rolls over it.
+                        let stand = estimate
                             .stand_point()
                             .unwrap_or(*self.data.foot_position(leg));
+                        let yaw = self.current_step()?.yaw_rad;
+                        let centre = self.roll_centred(leg, &stand, &cone, yaw);
                         let above = centre + Vector3::z() * self.settings.gait.recentre_height_m;
                         self.swing_to(
                             leg,
@@ -1602,7 +1734,8 @@ impl HapticCrawl {
             .as_ref()
             .and_then(|st| best_fallback(&st.candidates, slack));
         match fallback {
-            Some((centre, cone)) => {
+            Some((stand, cone)) => {
+                let centre = self.roll_centred(step.leg, &stand, &cone, step.yaw_rad);
                 let above = centre + Vector3::z() * self.settings.gait.search_height_m;
                 let clearance = self.settings.gait.swing_clearance_m;
                 self.swing_to(
@@ -1850,6 +1983,11 @@ impl HapticCrawl {
             time_s: t,
         });
         self.legs[leg.index()] = LegCommand::Stance(cone);
+        self.stance_shank[leg.index()] = self.data.joint_pose(leg, 2).map(|x| RollTrack {
+            shank0: x.rotation,
+            normal: *cone.normal(),
+            roll: StanceRoll::default(),
+        });
         self.push(Event::StepDone { leg, cone });
         // Progress watchdog: a quarter stride gained toward the goal resets it.
         let state_progress = self.progress(&self.data.base_pose().translation.vector).0;

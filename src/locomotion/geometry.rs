@@ -20,6 +20,10 @@
 //! - **Standing pose**: the legs' inverse kinematics to the nominal feet at the body
 //!   height, the knee started at the middle of its joint range (so it bends the way its
 //!   limits allow, whatever the knee arrangement).
+//! - **Stance roll** ([`stance_roll`]): how far a sphere foot's contact rolls along the
+//!   ground over one stance, as the base advances a stride over the standing foot and the
+//!   shank turns: `r θ × z`, `θ` the shank's rotation between the inverse kinematics with
+//!   the foot half a stride ahead of and half a stride behind its nominal position.
 //!
 //! The **scale** of the robot against the crate's own robot (the reference every default
 //! was tuned on) carries those defaults over by dynamic similarity: lengths by the reach
@@ -293,4 +297,61 @@ pub fn standing_pose(model: &RobotModel, feet_B: &[Vector3<f64>; 4]) -> Result<S
         }
     }
     Ok(q)
+}
+
+/// Each leg's stance roll, base frame x-y, m: the displacement of a sphere foot's contact
+/// point along level ground over one stance, as the base advances `stride_m` over the
+/// standing foot. A sphere of radius `r` fixed to the shank rolls without slipping: when
+/// the shank turns by the rotation vector `θ` (base frame), the foot centre and its
+/// contact move by `r θ × z`. `θ` is the shank's rotation between the legs' inverse
+/// kinematics ([`standing_pose`]) with the feet at `feet_B + stride/2 x` (landed, ahead
+/// of the hip) and at `feet_B - stride/2 x` (lifting, behind it), the base level.
+///
+/// The crawl lands an explored foothold behind the stand point where the slides were
+/// made, by the centre of the contact's path over a stance, so that the path is centred
+/// on the explored point instead of starting there; this is the path before the crawl
+/// has measured one ([`super::HapticCrawl::stance_roll`]). It gives 11.5 mm on the
+/// crate's robot (radius 0.03 m, stride 0.191 m) and 6.3 mm on the compact one (0.02 m,
+/// 0.091 m); measured in walks on flat ground (seed 0, 200 s, every stance), the contact
+/// ended 7.3–10.5 mm and 5.1–6.5 mm ahead of where it landed, laterally within 1.4 mm:
+/// the trunk does not advance a whole stride over every foot at a level height.
+///
+/// # Errors
+/// [`LocomotionError::Unhonourable`] (`gait.stride_m`) when a leg cannot reach half a
+/// stride ahead of or behind its nominal foot within its joint limits.
+pub fn stance_roll(
+    model: &RobotModel,
+    feet_B: &[Vector3<f64>; 4],
+    stride_m: f64,
+    foot_radius_m: f64,
+) -> Result<[[f64; 2]; 4]> {
+    let unreachable = |_| LocomotionError::Unhonourable {
+        key: "gait.stride_m",
+        value: stride_m,
+        limit: "every foot must reach half a stride ahead of and behind its nominal \
+                position within its joint limits"
+            .to_string(),
+    };
+    let shifted =
+        |dx: f64| -> [Vector3<f64>; 4] { std::array::from_fn(|i| feet_B[i] + Vector3::x() * dx) };
+    let q_landed = standing_pose(model, &shifted(0.5 * stride_m)).map_err(unreachable)?;
+    let q_lifting = standing_pose(model, &shifted(-0.5 * stride_m)).map_err(unreachable)?;
+    let origin = Vector3::zeros();
+    let level = UnitQuaternion::identity();
+    let mut landed = model.make_data();
+    let mut lifting = model.make_data();
+    model.update(&mut landed, &origin, &level, &q_landed)?;
+    model.update(&mut lifting, &origin, &level, &q_lifting)?;
+    let mut roll = [[0.0; 2]; 4];
+    for leg in Leg::ALL {
+        let (Some(a), Some(b)) = (landed.joint_pose(leg, 2), lifting.joint_pose(leg, 2)) else {
+            return Err(LocomotionError::Internal {
+                what: "a leg without its third joint's pose",
+            });
+        };
+        let theta = (b.rotation * a.rotation.inverse()).scaled_axis();
+        let d = theta.cross(&Vector3::z()) * foot_radius_m;
+        roll[leg.index()] = [d.x, d.y];
+    }
+    Ok(roll)
 }

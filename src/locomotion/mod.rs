@@ -25,7 +25,7 @@ pub mod settings;
 
 pub use crawl::{
     Event, Fault, FootholdDecision, FootholdRecord, HapticCrawl, MAX_EVENTS_PER_TICK, PhaseKind,
-    REACH_FRACTION, StopReason, TickOutput,
+    REACH_FRACTION, StanceRoll, StopReason, TickOutput,
 };
 pub use error::LocomotionError;
 pub use geometry::{RobotFacts, stance_size};

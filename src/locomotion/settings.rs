@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{LocomotionError, Result};
 use super::geometry::{
-    RobotFacts, STRIDE_OF_STANCE_LENGTH, composite_inertia, min_support_inradius, stance_size,
-    standing_pose,
+    RobotFacts, STRIDE_OF_STANCE_LENGTH, composite_inertia, min_support_inradius, stance_roll,
+    stance_size, standing_pose,
 };
 use super::probe::ProbeSettings;
 use super::robot_file::GaitOverrides;
@@ -246,6 +246,12 @@ pub struct ResolvedGait {
     pub standing_base_height_m: f64,
     /// Standing joint angles, rad (legs LF, RF, LH, RH, base to foot).
     pub standing_q: [f64; 12],
+    /// Each leg's stance roll, base frame x-y, m (legs LF, RF, LH, RH): how far its
+    /// sphere foot's contact rolls along the ground over one stance
+    /// ([`super::geometry::stance_roll`]; zero for a point foot): the crawl's roll
+    /// before it has measured one ([`super::HapticCrawl::stance_roll`]). Derived, not a
+    /// setting.
+    pub stance_roll_B: [[f64; 2]; 4],
 }
 
 /// Settings resolved against one robot: what [`super::HapticCrawl`] runs with.
@@ -525,6 +531,7 @@ impl LocomotionSettings {
                 }),
             standing_base_height_m: standing_base_height,
             standing_q,
+            stance_roll_B: stance_roll(model, &feet_B, stride, facts.foot_radius_m)?,
         };
 
         let controller = match &self.controller {

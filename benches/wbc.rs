@@ -3,7 +3,9 @@
 //! problems again with clarabel's default numerics explicitly (`cone_4_feet_clarabel_defaults`,
 //! the baseline for any change of `SolverNumerics::default`, today the same numerics;
 //! `HF_BENCH_NUMERICS=e,i,s,d` adds one more 4-foot run with those flags of
-//! `SolverNumerics`, 1 or 0), the same
+//! `SolverNumerics`, 1 or 0; `HF_BENCH_TOL=gap,feas` one with those clarabel tolerances:
+//! measured on 2026-12-23 beside a walk, `1e-6,1e-9` took 6.27 iterations per problem
+//! against the default's 7.36 and 0.86 of its time, `1e-7,1e-9` 6.75 and 0.96), the same
 //! problems with the 4-sided inscribed pyramid (linear constraints, also clarabel), and
 //! the whole control tick (kinematics + SOCP + torques), and the probe-cap SOCP (the
 //! largest slide normal force for one direction, one solve). Before timing, prints how
@@ -141,6 +143,24 @@ fn bench_socp(c: &mut Criterion) {
                         static_regularization: f[2],
                         dynamic_regularization: f[3],
                     },
+                    ..settings(FrictionModel::Cone)
+                },
+                4,
+            ));
+        }
+    }
+    if let Ok(extra) = std::env::var("HF_BENCH_TOL") {
+        // Side experiments: "gap,feas" tolerances, 4 feet, the default numerics.
+        let t: Vec<f64> = extra
+            .split(',')
+            .filter_map(|v| v.trim().parse().ok())
+            .collect();
+        if t.len() == 2 {
+            cases.push((
+                format!("cone_4_feet_tol_{}", extra.replace(',', "_")),
+                StanceForceSettings {
+                    tol_gap: t[0],
+                    tol_feas: t[1],
                     ..settings(FrictionModel::Cone)
                 },
                 4,

@@ -420,6 +420,18 @@ impl StanceRoll {
     }
 }
 
+/// How far a sphere foot of `radius_m` (m) rolls along a surface of normal `n` while its
+/// body turns from orientation `r0` to `r` (world): `r θ × n`, `θ` the rotation vector
+/// of the turn (world, m). The foot centre moves by it with the contact point.
+fn rolled(
+    r0: &UnitQuaternion<f64>,
+    r: &UnitQuaternion<f64>,
+    n: &Vector3<f64>,
+    radius_m: f64,
+) -> Vector3<f64> {
+    (r * r0.inverse()).scaled_axis().cross(n) * radius_m
+}
+
 /// A stance's roll being measured: the shank's orientation (world) and the foothold's
 /// normal when it began, and the path so far.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -610,14 +622,11 @@ pub struct HapticCrawl {
     /// The lifted leg and the bounds of its vertical impedance force, computed when it
     /// lifted ([`ProbeDriver::swing_force_cap`]; `None` inside: no bound could be given).
     swing_cap: Option<(Leg, Option<VerticalForceLimits>)>,
-    /// Per leg, while it stands on a foothold it landed on: its shank's orientation
-    /// (world) when the stance began and the foothold's normal.
-    stance_shank: [Option<RollTrack>; 4],
+    /// Per leg, while it stands on a foothold it landed on: its roll being measured.
+    roll_track: [Option<RollTrack>; 4],
     /// Per leg, its contact's roll over its last whole stance (`None` before one was
     /// measured).
     measured_roll: [Option<StanceRoll>; 4],
-    /// The feet's sphere radius, m (0 for point feet).
-    foot_radius_m: f64,
     output: TickOutput,
 }
 
@@ -675,9 +684,8 @@ impl HapticCrawl {
             last_slides: 0,
             was_saturated: false,
             swing_cap: None,
-            stance_shank: [None; 4],
+            roll_track: [None; 4],
             measured_roll: [None; 4],
-            foot_radius_m: facts.foot_radius_m,
             output: TickOutput {
                 time_s: f64::NAN,
                 tau: nalgebra::SVector::zeros(),
@@ -1159,19 +1167,19 @@ impl HapticCrawl {
         let to_heading = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -yaw);
         for leg in Leg::ALL {
             let i = leg.index();
-            let Some(track) = self.stance_shank[i].as_mut() else {
+            let Some(track) = self.roll_track[i].as_mut() else {
                 continue;
             };
             if !matches!(self.legs[i], LegCommand::Stance(_)) {
                 self.measured_roll[i] = Some(track.roll);
-                self.stance_shank[i] = None;
+                self.roll_track[i] = None;
                 continue;
             }
             let Some(x) = self.data.joint_pose(leg, 2) else {
                 continue;
             };
-            let theta = (x.rotation * track.shank0.inverse()).scaled_axis();
-            let d = to_heading * (theta.cross(&track.normal) * self.foot_radius_m);
+            let radius = self.model.leg(leg).foot_radius.unwrap_or(0.0);
+            let d = to_heading * rolled(&track.shank0, &x.rotation, &track.normal, radius);
             track.roll.add([d.x, d.y]);
         }
     }
@@ -1358,8 +1366,9 @@ impl HapticCrawl {
                 match decision {
                     Decision::Accepted(cone) | Decision::Reused(cone) => {
                         // The touches and slides leave the foot off the foothold's centre:
-                        // step back onto the stand point where the slides were made, half
-                        // a stance roll behind it, so that the contact rolls over it.
+                        // step back onto the stand point where the slides were made, behind
+                        // it by the centre of the leg's roll path, so that the contact rolls
+                        // over it.
                         let stand = estimate
                             .stand_point()
                             .unwrap_or(*self.data.foot_position(leg));
@@ -1398,12 +1407,11 @@ impl HapticCrawl {
                 if press.r_ref.is_none() {
                     press.r_ref = rot;
                 }
-                let rolled = match (rot, press.r_ref) {
-                    (Some(r), Some(r0)) => (r * r0.inverse()).scaled_axis(),
-                    _ => Vector3::zeros(),
-                };
                 let radius = self.model.leg(leg).foot_radius.unwrap_or(0.0);
-                let p = centre - rolled.cross(&press.normal) * radius;
+                let p = match (rot, press.r_ref) {
+                    (Some(r), Some(r0)) => centre - rolled(&r0, &r, &press.normal, radius),
+                    _ => centre,
+                };
                 let el = t - press.t0;
                 if el < PRESS_WINDOW_S {
                     press.start_sum += p;
@@ -1983,7 +1991,7 @@ impl HapticCrawl {
             time_s: t,
         });
         self.legs[leg.index()] = LegCommand::Stance(cone);
-        self.stance_shank[leg.index()] = self.data.joint_pose(leg, 2).map(|x| RollTrack {
+        self.roll_track[leg.index()] = self.data.joint_pose(leg, 2).map(|x| RollTrack {
             shank0: x.rotation,
             normal: *cone.normal(),
             roll: StanceRoll::default(),

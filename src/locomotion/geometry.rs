@@ -301,7 +301,7 @@ pub fn standing_pose(model: &RobotModel, feet_B: &[Vector3<f64>; 4]) -> Result<S
 
 /// Each leg's stance roll, base frame x-y, m: the displacement of a sphere foot's contact
 /// point along level ground over one stance, as the base advances `stride_m` over the
-/// standing foot. A sphere of radius `r` fixed to the shank rolls without slipping: when
+/// standing foot. A sphere of radius `r` (the leg's own) fixed to the shank rolls without slipping: when
 /// the shank turns by the rotation vector `θ` (base frame), the foot centre and its
 /// contact move by `r θ × z`. `θ` is the shank's rotation between the legs' inverse
 /// kinematics ([`standing_pose`]) with the feet at `feet_B + stride/2 x` (landed, ahead
@@ -323,7 +323,6 @@ pub fn stance_roll(
     model: &RobotModel,
     feet_B: &[Vector3<f64>; 4],
     stride_m: f64,
-    foot_radius_m: f64,
 ) -> Result<[[f64; 2]; 4]> {
     let unreachable = |_| LocomotionError::Unhonourable {
         key: "gait.stride_m",
@@ -350,7 +349,7 @@ pub fn stance_roll(
             });
         };
         let theta = (b.rotation * a.rotation.inverse()).scaled_axis();
-        let d = theta.cross(&Vector3::z()) * foot_radius_m;
+        let d = theta.cross(&Vector3::z()) * model.leg(leg).foot_radius.unwrap_or(0.0);
         roll[leg.index()] = [d.x, d.y];
     }
     Ok(roll)

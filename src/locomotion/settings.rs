@@ -531,7 +531,7 @@ impl LocomotionSettings {
                 }),
             standing_base_height_m: standing_base_height,
             standing_q,
-            stance_roll_B: stance_roll(model, &feet_B, stride, facts.foot_radius_m)?,
+            stance_roll_B: stance_roll(model, &feet_B, stride)?,
         };
 
         let controller = match &self.controller {

@@ -146,6 +146,28 @@ fn friction_by_slope(
     let wall = std::time::Instant::now();
     let results = run_trials(model, &specs, base, &|| {});
     println!("done in {:.0} s wall time", wall.elapsed().as_secs_f64());
+    for (spec, r) in specs.iter().zip(&results) {
+        let site = &spec.site;
+        match r {
+            Ok(r) if !r.timed_out && r.estimate.failure.is_none() && r.estimate.slides > 0 => {}
+            Ok(r) => eprintln!(
+                "trial failed: inclination {:.2} rad, direction {:.2} rad, mu* {:.2}, seed {}: \
+                 timed out {}, failure {:?}, classification {:?}, {} slides",
+                site.inclination_rad,
+                site.direction_rad,
+                site.mu,
+                spec.seed,
+                r.timed_out,
+                r.estimate.failure,
+                r.estimate.classification,
+                r.estimate.slides
+            ),
+            Err(e) => eprintln!(
+                "trial error: inclination {:.2} rad, direction {:.2} rad, mu* {:.2}, seed {}: {e}",
+                site.inclination_rad, site.direction_rad, site.mu, spec.seed
+            ),
+        }
+    }
     let mut rows = Vec::new();
     println!(
         "\n{:>5} {:>4} {:>6} {:>6} {:>12} {:>9} {:>7} {:>7} {:>10}",

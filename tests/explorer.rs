@@ -4,7 +4,8 @@
 use haptic_foothold::estimation::synthetic::slope_normal;
 use haptic_foothold::estimation::{
     Classification, EstimationError, ExplorationFailure, Explorer, ExplorerPhase, ExplorerSettings,
-    FootCommand, FootMeasurement, FrictionStrategy, NormalCriterion, SlideSettings, Tracking,
+    FootCommand, FootMeasurement, FrictionStrategy, NormalCriterion, STAND_POINT_OFFSET_Z,
+    SlideSettings, Tracking,
 };
 use nalgebra::{Unit, Vector3};
 
@@ -285,10 +286,17 @@ fn a_step_inside_the_pattern_is_found_by_the_centre_touch() {
     s.pattern.centre_touch = true;
     let ex = run(s, &ground, Vector3::zeros());
     let e = ex.estimate();
+    // Rejected by the centre's own offset from the ring's plane, or by the refit of all
+    // five.
     assert!(
-        matches!(e.classification, Classification::NonPlanar { .. }),
-        "{:?}",
-        e.classification
+        matches!(e.classification, Classification::NonPlanar { .. })
+            || matches!(
+                e.failure,
+                Some(ExplorationFailure::StandPointOffPlane { .. })
+            ),
+        "{:?} {:?}",
+        e.classification,
+        e.failure
     );
     assert_eq!(e.slides, 0);
     assert!(e.cone().is_err());
@@ -561,6 +569,59 @@ fn the_creep_model_matches_its_closed_form_and_grows_with_the_excess() {
     let (capped, _) = s.creep_displacement(t, ratio, 10.0, mass, 0.02);
     let (free, _) = s.creep_displacement(t, ratio, 1e6, mass, 0.02);
     assert!(capped < free);
+}
+
+/// A low step inside the pattern but away from the stand point: the compact robot's steep
+/// field, seed 1001, where a 4 mm step 14 mm from the centre touch lifted the ring's
+/// plane 0.069 rad off the stand point's tile and the fit of every touch still passed the
+/// plane test (its contact noise floor covers roll and scrape). The centre touch lies off
+/// the ring's plane by many deviations of the measured contact noise, and the foothold
+/// is rejected before any slide; the same step beyond the pattern leaves a foothold
+/// that is accepted with a conservative estimate.
+#[test]
+fn a_low_step_beside_the_stand_point_rejects_the_foothold() {
+    let ground = Ground {
+        step_m: 0.004,
+        ..Ground::flat(0.5)
+    };
+    // The step's line is `x + y = 5 mm`; the stand point lies `d` from it on the low side.
+    let at = |d: f64| {
+        let k = (0.005 - d * std::f64::consts::SQRT_2) / 2.0;
+        Vector3::new(k, k, 0.0)
+    };
+    let base = settings(NormalCriterion::calibrated(), FrictionStrategy::bisection());
+    let reach = base.pattern.radius_m;
+    // Without the centre touch every touch fits one (tilted) plane.
+    let mut ring = base;
+    ring.pattern.centre_touch = false;
+    let blended = run(ring, &ground, at(0.5 * reach));
+    let b = blended.estimate();
+    assert!(b.classification.is_planar(), "{:?}", b.classification);
+    let ex = run(base, &ground, at(0.5 * reach));
+    let e = ex.estimate();
+    match e.failure {
+        Some(ExplorationFailure::StandPointOffPlane { offset_m, sigma_m }) => {
+            println!(
+                "offset {offset_m:.5} m, {:.1} deviations",
+                offset_m / sigma_m
+            );
+            assert!(offset_m < 0.0 && offset_m.abs() > STAND_POINT_OFFSET_Z * sigma_m);
+        }
+        other => panic!(
+            "expected StandPointOffPlane, got {other:?} ({:?})",
+            e.classification
+        ),
+    }
+    assert_eq!(e.slides, 0);
+    assert!(e.cone().is_err());
+    // The step beyond the pattern: a plain flat foothold.
+    let far = run(base, &ground, at(2.0 * reach));
+    let f = far.estimate();
+    assert_eq!(f.failure, None, "{f:?}");
+    assert!(
+        f.classification.is_planar() && f.slides > 0 && f.mu <= 0.5,
+        "{f:?}"
+    );
 }
 
 /// A sphere foot near a step touches the step's edge, and such contacts can fit one plane

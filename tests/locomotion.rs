@@ -357,7 +357,10 @@ fn a_tick_allocates_nothing_of_its_own() {
         let out = crawl.step(&state).unwrap();
         let n = ALLOCS.load(Ordering::SeqCst) - before;
         COUNTING.with(|c| c.set(false));
-        let solves = 1 + out.extra_solves as usize;
+        // The controller's clarabel solves (at least one counted: a held command made
+        // one that failed) and the layer's others.
+        let controller = out.forces.as_ref().map_or(1, |f| f.solves.max(1));
+        let solves = (controller + out.extra_solves) as usize;
         if n > solves * per_solve {
             println!(
                 "tick {k} ({:?}): {n} allocations for {solves} solves",

@@ -503,8 +503,11 @@ fn three_collinear_feet_are_decided_with_the_wrench_rows() {
 /// With `force_error_n = e`, every stance force of an exact request is at least `e` from
 /// the boundary of its cone (or of the inscribed pyramid's faces): any force within `e`
 /// of the command is inside the cone. In least squares the room is `e` for a foot whose
-/// share of the wrench without cones (`n·f0`, the closed-form optimum) reaches the apex
-/// offset, and `e n·f0 / apex` below it (no normal force the wrench does not ask for).
+/// share of the wrench without cones (`n·f0`, the closed-form optimum) or whose solved
+/// normal force reaches the apex offset, and `e n·f0 / apex` below both (no normal force
+/// the wrench does not ask for, but a foot the cones load to the apex keeps the whole
+/// room: the compact robot's steep-field fall of seed 1004 was a foot loaded to
+/// 7-17 N on a share near 0 N, at its cone's edge without room).
 /// The room is active (forces at exactly that distance) on a large share of requests.
 #[test]
 fn force_error_room_keeps_every_force_within_it_inside_its_cone() {
@@ -519,6 +522,7 @@ fn force_error_room_keeps_every_force_within_it_inside_its_cone() {
         let mut solver = StanceForceSolver::new(settings.clone()).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(23);
         let (mut at_room, mut checked, mut exact_solved) = (0, 0, 0);
+        let mut beyond_share = 0;
         for trial in 0..400 {
             let swing = (trial % 2 == 1).then(|| rng.random_range(0..4));
             let mut feet = random_feet(&mut rng, 0.4);
@@ -581,7 +585,16 @@ fn force_error_room_keeps_every_force_within_it_inside_its_cone() {
                 } else {
                     let share = n.dot(&f0.fixed_rows::<3>(3 * i).into_owned()).max(0.0);
                     let a = apex.min(share);
-                    (a, e * a / apex)
+                    // A foot the cones load to the full apex or more has the full room,
+                    // whatever its share.
+                    if f_n >= apex {
+                        if share < apex {
+                            beyond_share += 1;
+                        }
+                        (a, e)
+                    } else {
+                        (a, e * a / apex)
+                    }
                 };
                 assert!(
                     room >= want - tol,
@@ -605,6 +618,11 @@ fn force_error_room_keeps_every_force_within_it_inside_its_cone() {
         assert!(
             at_room > 150,
             "{model:?}: only {at_room} forces at the room's edge"
+        );
+        println!("{model:?}: {beyond_share} least-squares feet loaded beyond their share");
+        assert!(
+            beyond_share > 5,
+            "{model:?}: only {beyond_share} least-squares feet loaded beyond their share"
         );
     }
 }

@@ -271,9 +271,12 @@ fn swaying(file: &str, feedforward: bool) -> (f64, f64) {
 /// (`ControllerSettings::stance_inertia_feedforward`), the feet push with the forces the
 /// SOCP commands while the trunk accelerates; without it, the legs' inertia takes its
 /// share of the trunk's acceleration from the feet. Measured (this test, both robots):
-/// the crate's robot RMS 0.82 N and largest 5.2 N without, 0.18 N and 0.35 N with; the
-/// compact robot 0.39 N and 7.6 N without, 0.14 N and 1.9 N with. The largest error
-/// without exceeds the cones' 1.5 N room for tracking error (`DEFAULT_FORCE_ERROR_N`).
+/// the crate's robot RMS 0.82 N and largest 1.30 N without, 0.18 N and 0.35 N with; the
+/// compact robot 0.33 N and 0.62 N without, 0.12 N and 0.26 N with. With it the error
+/// stays well inside the cones' 1.5 N room for tracking error (`DEFAULT_FORCE_ERROR_N`).
+/// (Before a loaded foot's force-error room was raised in a second solve, the largest
+/// errors were 5.2 and 7.6 N without and 1.9 N with on the compact robot: ticks where the
+/// SOCP left a foot at its cone's edge with no room.)
 #[cfg(feature = "sim")]
 #[test]
 fn the_stance_inertia_feedforward_makes_the_feet_push_as_commanded() {
@@ -284,13 +287,13 @@ fn the_stance_inertia_feedforward_makes_the_feet_push_as_commanded() {
             "{file}: |true - commanded| foot force RMS {rms_off:.3} N, largest {max_off:.2} N \
              without; {rms_on:.3} N, {max_on:.2} N with"
         );
-        assert!(
-            max_off > haptic_foothold::wbc::DEFAULT_FORCE_ERROR_N,
-            "{file}: {max_off}"
-        );
         assert!(rms_on < 0.5 * rms_off, "{file}: {rms_on} against {rms_off}");
-        assert!(max_on < 0.3 * max_off, "{file}: {max_on} against {max_off}");
+        assert!(max_on < 0.5 * max_off, "{file}: {max_on} against {max_off}");
         assert!(rms_on < 0.25, "{file}: {rms_on}");
+        assert!(
+            max_on < 0.5 * haptic_foothold::wbc::DEFAULT_FORCE_ERROR_N,
+            "{file}: {max_on}"
+        );
     }
 }
 

@@ -507,7 +507,30 @@ pub enum ExplorationFailure {
         /// Signed distance of the foot centre from the fitted plane, m.
         offset_m: f64,
     },
+    /// The centre touch, where the foot will stand, lay off the plane through the ring's
+    /// touches by more than [`STAND_POINT_OFFSET_Z`] standard deviations of its offset
+    /// under that plane: the ring spans a step or a crease that the plane blends (seen on
+    /// the compact robot's steep field, seed 1001: a stand point 14 mm from a 4 mm step,
+    /// the ring's three touches past it lifted a plane 0.069 rad off the stand point's
+    /// tile, the centre touch lay 1.72 mm below it, 6.0 deviations, while the
+    /// fit of all nine passed the plane test at p = 0.013; the slides toward the step met
+    /// its edge and read mu 0.738 on the tile's 0.700).
+    StandPointOffPlane {
+        /// Signed distance of the centre touch from the ring's plane along its normal, m
+        /// (negative below).
+        offset_m: f64,
+        /// Its standard deviation under the plane, m.
+        sigma_m: f64,
+    },
 }
+
+/// Standard deviations of the centre touch's offset from the ring's plane beyond which
+/// the exploration ends ([`ExplorationFailure::StandPointOffPlane`]): 4, a two-sided
+/// Gaussian tail of 6e-5 a foothold. The offset over its deviation is calibrated: over
+/// 475 footholds of eight walks (both robots; the default, noise x3 and steep fields;
+/// slopes to 0.35 rad; the first 200-500 s of each) its RMS was 0.85-0.97 and its
+/// largest 2.50.
+pub const STAND_POINT_OFFSET_Z: f64 = 4.0;
 
 /// Standard deviations of the foot centre's mean over a slide's last quarter (its
 /// measured position noise and the contact noise of the plane, in quadrature) beyond
@@ -1378,6 +1401,36 @@ impl Explorer {
         self.report.normal_W.dot(&(p_W - centroid))
     }
 
+    /// The centre touch `c`'s signed distance from the plane through the ring's touches
+    /// (all but the last contact), along that plane's normal, m, and its standard
+    /// deviation under the plane, m: the measured contact noise
+    /// ([`Self::measured_contact_noise_m`], the sensor's alone, without the plane fit's
+    /// configured floor) times `√(1 + h)`, `h = 1/K + Σ_j (u·v_j)² / S_j` the leverage of
+    /// the point (`K` ring touches, `u` its in-plane offset from their centroid, `v_j` the
+    /// in-plane axes, `S_j` the ring's scatter along them). `None` with fewer than 4 ring
+    /// touches or a ring that fits no plane.
+    fn stand_point_offset(&self, c: Vector3<f64>) -> Option<(f64, f64)> {
+        let touches = self.report.touches;
+        if touches < 5 {
+            return None;
+        }
+        let ring = &self.report.contacts_W[..touches - 1];
+        let fit = fit_plane(ring, &Vector3::z(), &self.plane_settings()).ok()?;
+        let u = c - fit.centroid_W;
+        let mut leverage = 1.0 / ring.len() as f64;
+        for axis in &fit.in_plane_axes_W {
+            let spread: f64 = ring
+                .iter()
+                .map(|p| (p - fit.centroid_W).dot(axis).powi(2))
+                .sum();
+            if spread > 0.0 {
+                leverage += u.dot(axis).powi(2) / spread;
+            }
+        }
+        let sigma = self.measured_contact_noise_m() * (1.0 + leverage).sqrt();
+        (sigma > 0.0 && sigma.is_finite()).then(|| (fit.normal_W.dot(&u), sigma))
+    }
+
     /// The coming slide's duration, s: the shortest of `length_m / speed_mps` times 1,
     /// 1.1, 1.2, ..., 2 (steps of 0.1), 3, 4, 6, 8, 12, 16, 20 (up to
     /// `max_duration_factor`) whose creep fraction is at most `max_creep_fraction` with the
@@ -1456,6 +1509,15 @@ impl Explorer {
         if self.centre == CentreTouch::Approaching {
             self.centre = CentreTouch::Made;
             self.report.centre_contact_W = Some(c);
+            if let Some((offset_m, sigma_m)) = self.stand_point_offset(c)
+                && offset_m.abs() > STAND_POINT_OFFSET_Z * sigma_m
+            {
+                self.finish(
+                    t,
+                    Some(ExplorationFailure::StandPointOffPlane { offset_m, sigma_m }),
+                );
+                return hold(c);
+            }
         }
         if touches < pattern.initial_touches {
             let angle = pattern.initial_angle(touches);

@@ -25,7 +25,7 @@ pub use error::EstimationError;
 pub use explorer::{
     AMBIGUOUS_SLIP_Z, EARLY_SLIP_FACTOR, EARLY_SLIP_Z, ExplorationFailure, Explorer, ExplorerPhase,
     ExplorerSettings, FootCommand, FootMeasurement, FootholdEstimate, MotionSettings,
-    PLANE_OFFSET_Z, SlideOutcome, SlideSettings, Tracking,
+    PLANE_OFFSET_Z, STAND_POINT_OFFSET_Z, SlideOutcome, SlideSettings, Tracking,
 };
 pub use friction::{
     BisectionFriction, FrictionEstimate, FrictionEstimator, FrictionStrategy, PaperFriction,

@@ -168,6 +168,16 @@ pub enum RejectReason {
         /// normal, m (negative below).
         offset_m: f64,
     },
+    /// The centre touch, where the foot would stand, lay off the plane through the other
+    /// touches ([`crate::estimation::ExplorationFailure::StandPointOffPlane`]): a step
+    /// or crease inside the touch pattern.
+    StandPointOffPlane {
+        /// Signed distance of the centre touch from the ring's plane along its normal, m
+        /// (negative below).
+        offset_m: f64,
+        /// Its standard deviation under the plane, m.
+        sigma_m: f64,
+    },
     /// The foot landed off the foothold's plane: its centre stopped this far from where
     /// the plane puts it (along the normal, m; positive above), beyond the gait's
     /// `max_landing_offset_m`. The foot met something else than the explored patch,
@@ -855,6 +865,12 @@ impl<P: FootstepPlanner> HapticPlugin<P> {
             }
             Some(ExplorationFailure::OffPlane { offset_m }) => {
                 return Ok(Decision::Rejected(RejectReason::OffPlane { offset_m }));
+            }
+            Some(ExplorationFailure::StandPointOffPlane { offset_m, sigma_m }) => {
+                return Ok(Decision::Rejected(RejectReason::StandPointOffPlane {
+                    offset_m,
+                    sigma_m,
+                }));
             }
             None => {}
         }

@@ -70,9 +70,9 @@ pub struct ControllerSettings {
     /// (Coriolis) terms are left out. Without it, a leg's inertia takes its share of the
     /// trunk's acceleration from the foot's force. Measured on four feet, flat ground, the
     /// trunk swayed 3 cm at 1.1–1.5 Hz (2.7 m/s² peak; `tests/swing_reaction.rs`), the
-    /// true minus the commanded foot force: RMS 0.82 N and largest 5.2 N without, 0.18 N
-    /// and 0.35 N with, on the crate's robot (4 kg legs); 0.39 N and 7.6 N without, 0.14 N
-    /// and 1.9 N with, on the compact one. On the steep field's walk (crate's robot, seed
+    /// true minus the commanded foot force: RMS 0.82 N and largest 1.30 N without, 0.18 N
+    /// and 0.35 N with, on the crate's robot (4 kg legs); 0.33 N and 0.62 N without, 0.12 N
+    /// and 0.26 N with, on the compact one. On the steep field's walk (crate's robot, seed
     /// 1001) at the end of a centre-of-mass shift at 0.4 m/s, a foot commanded 57 N along
     /// the normal got 48 N with the tangential force it was commanded (31 N), used the
     /// whole of its 0.654 cone and slid 5.4 mm. Default true.

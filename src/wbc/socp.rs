@@ -193,9 +193,12 @@ pub struct StanceForceSettings {
     /// half-angle `α = atan(mu)` the set of such forces is the cone with its apex moved
     /// along the normal by `force_error_n / sin α` ([`apex_offset`]); that is also the
     /// smallest normal force the foot can carry. In [`Tracking::LeastSquares`] the apex
-    /// is at most the foot's share of the wrench without cones (`n·f0`, the unconstrained
-    /// optimum), so that a lightly loaded foot gets the room its share allows and no
-    /// normal force the wrench does not ask for; [`Tracking::Exact`] (the haptic judge,
+    /// is at first at most the foot's share of the wrench without cones (`n·f0`, the
+    /// unconstrained optimum), so that a lightly loaded foot gets the room its share
+    /// allows and no normal force the wrench does not ask for; a foot that the cones then
+    /// load beyond that share gets the room its solved normal force affords, and the
+    /// problem is solved again (so every foot solved to at least the full apex has the
+    /// full room); [`Tracking::Exact`] (the haptic judge,
     /// the probe cap) keeps the full room, so the stances it accepts have it. Default 0 here;
     /// [`super::ControllerSettings::default`] and the haptic judge use
     /// [`DEFAULT_FORCE_ERROR_N`]. In `[0, 1e4]` N.
@@ -215,6 +218,11 @@ pub struct StanceForceSettings {
 /// robot gave 1.6 N and 2.7 N). 1.5 N covers the 99.9th percentile at the default noise.
 /// Without the room, the compact robot's stance feet carrying 2–9 N slipped 1–11 mm.
 pub const DEFAULT_FORCE_ERROR_N: f64 = 1.5;
+
+/// The most extra solves of a least-squares stance problem that raise a loaded foot's
+/// force-error room to what its solved normal force affords
+/// ([`StanceForceSolver::solve`]).
+const ROOM_PASSES: usize = 3;
 
 /// The shift of a cone's apex along its normal that keeps every force of the shifted
 /// cone `force_error_n` inside the original one, N: `e √(1 + k²) / k` for the slope `k`
@@ -459,6 +467,10 @@ pub struct StanceForces {
     /// Interior-point iterations (0 when a 3-foot exact request's least-norm solution was
     /// inside the cones and bounds and no solve was needed).
     pub iterations: u32,
+    /// clarabel solves made for this answer: 0 when no solve was needed, 1 or 2 for the
+    /// cones-only relaxation and the bounded problem, plus any solve again that raised
+    /// a loaded foot's force-error room ([`StanceForceSettings::force_error_n`]).
+    pub solves: u32,
 }
 
 impl StanceForces {
@@ -675,6 +687,7 @@ impl TickValues {
             wrench_residual: self.wrench_of(&self.f0) - self.w,
             status: SolverStatus::Solved,
             iterations: 0,
+            solves: 0,
         }
     }
 
@@ -705,6 +718,26 @@ impl TickValues {
             };
             bounds && friction && f.iter().all(|c| c.is_finite())
         })
+    }
+
+    /// Whether stance foot `i`'s force `f` lies inside its cone (or pyramid) with its apex
+    /// moved along the normal by `apex`, N.
+    fn inside_cone(
+        &self,
+        settings: &StanceForceSettings,
+        i: usize,
+        f: &Vector3<f64>,
+        apex: f64,
+    ) -> bool {
+        let f_n = self.n[i].dot(f);
+        let f_a = f_n - apex;
+        match settings.friction_model {
+            FrictionModel::Cone => (f - self.n[i] * f_n).norm() <= self.mu[i] * f_a,
+            FrictionModel::InscribedPyramid => {
+                let k = self.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * f_a;
+                self.t1[i].dot(f).abs() <= k && self.t2[i].dot(f).abs() <= k
+            }
+        }
     }
 
     /// Foot `k`'s (position in the 3-foot problem) force change for the internal-force
@@ -1367,6 +1400,7 @@ impl StanceForceSolver {
         if !v.stance.iter().any(|&s| s) {
             return Err(WbcError::NoStanceFoot);
         }
+        let full_apex = v.apex;
         if problem.tracking == Tracking::LeastSquares {
             v.set_unconstrained_optimum(
                 &self.settings.wrench_weights,
@@ -1387,14 +1421,66 @@ impl StanceForceSolver {
             3 => v.stance.iter().position(|&s| !s),
             _ => None,
         };
-        if problem.tracking == Tracking::LeastSquares && v.f0_is_feasible(&self.settings) {
+        let mut answer = self.solve_values(problem.tracking, v, swing)?;
+        if problem.tracking != Tracking::LeastSquares {
+            return Ok(answer);
+        }
+        // A foot whose room was cut to its unconstrained share, but which the cones gave
+        // more normal force than that, carries its force near the cone's edge without the
+        // room the force error needs (measured on the compact robot's steep field, seed
+        // 1004: a foot with a share near 0 N was solved to 7-17 N at the edge of its
+        // cone, the contact force reached the true cone and the foot slid 111 mm). Its
+        // room is raised to what the solved normal force affords (never more than the
+        // full room, never a floor above the normal force the wrench was balanced with)
+        // and the problem solved again, until no foot needs more room (at most
+        // `ROOM_PASSES` more solves: each pass only raises apexes). At the end every
+        // foot with a normal force of at least its full apex has its full room.
+        for _ in 0..ROOM_PASSES {
+            let mut raised = false;
+            for (i, &full) in full_apex.iter().enumerate() {
+                if !v.stance[i] || v.apex[i] >= full {
+                    continue;
+                }
+                let f = answer.f_W[i];
+                let f_n = v.n[i].dot(&f);
+                if f_n > v.apex[i] && !v.inside_cone(&self.settings, i, &f, full) {
+                    v.apex[i] = full.min(f_n);
+                    raised = true;
+                }
+            }
+            if !raised {
+                break;
+            }
+            match self.solve_values(problem.tracking, v, swing) {
+                Ok(mut next) => {
+                    next.iterations += answer.iterations;
+                    next.solves += answer.solves;
+                    answer = next;
+                }
+                // The last answer keeps every constraint of its own (smaller) room.
+                Err(_) => break,
+            }
+        }
+        Ok(answer)
+    }
+
+    /// The forces of `v` (its apexes set), by the tracking's form: `f0` when it is the
+    /// optimum, else the solved problem.
+    fn solve_values(
+        &mut self,
+        tracking: Tracking,
+        mut v: TickValues,
+        swing: Option<usize>,
+    ) -> Result<StanceForces> {
+        if tracking == Tracking::LeastSquares && v.f0_is_feasible(&self.settings) {
             // The unconstrained optimum inside every cone and bound is the optimum: no
             // solve (exact, where the solver's answer would differ by its tolerance).
             return Ok(v.unsolved_answer());
         }
         let variant = swing.map_or(0, |j| 1 + j);
         let mut relaxed_iterations = 0;
-        if problem.tracking == Tracking::LeastSquares && v.f0_within_bounds(&self.settings) {
+        let mut relaxed_solves = 0;
+        if tracking == Tracking::LeastSquares && v.f0_within_bounds(&self.settings) {
             // The cones alone first, when the unconstrained optimum keeps the bounds (else
             // they are likely active): their optimum is the answer when it keeps them too.
             let relaxed = &mut self.relaxed[variant];
@@ -1402,18 +1488,12 @@ impl StanceForceSolver {
             if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
                 && relaxed.keeps_bounds(&self.settings, &v)
             {
-                return finish(
-                    &self.settings,
-                    relaxed,
-                    &v,
-                    problem.tracking,
-                    status,
-                    iterations,
-                );
+                return finish(&self.settings, relaxed, &v, tracking, status, iterations, 1);
             }
             relaxed_iterations = iterations;
+            relaxed_solves = 1;
         }
-        let qp = match (problem.tracking, swing) {
+        let qp = match (tracking, swing) {
             (Tracking::LeastSquares, _) => &mut self.least_squares[variant],
             // Three feet in their internal forces, unless the contacts are collinear
             // (then the 4-foot rows, the swing foot pinned, decide).
@@ -1432,9 +1512,10 @@ impl StanceForceSolver {
             &self.settings,
             qp,
             &v,
-            problem.tracking,
+            tracking,
             status,
             relaxed_iterations + iterations,
+            relaxed_solves + 1,
         )
     }
 }
@@ -1469,6 +1550,7 @@ fn finish(
     tracking: Tracking,
     status: SolverStatus,
     iterations: u32,
+    solves: u32,
 ) -> Result<StanceForces> {
     solved(status)?;
     let mut f_W = [Vector3::zeros(); 4];
@@ -1525,6 +1607,7 @@ fn finish(
         wrench_residual: residual,
         status,
         iterations,
+        solves,
     })
 }
 
@@ -1630,6 +1713,7 @@ mod tests {
                 Tracking::LeastSquares,
                 status,
                 iterations,
+                1,
             )
             .unwrap();
             // Both answers are optimal to the solver's tolerance: their costs agree and so

@@ -708,15 +708,9 @@ impl TickValues {
             }
             let f_n = self.n[i].dot(&f);
             let bounds = f_n >= settings.min_normal_force_n && f_n <= settings.max_normal_force_n;
-            let f_a = f_n - self.apex[i];
-            let friction = match settings.friction_model {
-                FrictionModel::Cone => (f - self.n[i] * f_n).norm() <= self.mu[i] * f_a,
-                FrictionModel::InscribedPyramid => {
-                    let k = self.mu[i] * std::f64::consts::FRAC_1_SQRT_2 * f_a;
-                    self.t1[i].dot(&f).abs() <= k && self.t2[i].dot(&f).abs() <= k
-                }
-            };
-            bounds && friction && f.iter().all(|c| c.is_finite())
+            bounds
+                && self.inside_cone(settings, i, &f, self.apex[i])
+                && f.iter().all(|c| c.is_finite())
         })
     }
 

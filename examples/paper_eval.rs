@@ -753,9 +753,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     };
     print_report(&normal, &friction, &bars);
 
-    std::fs::create_dir_all(&args.figures)?;
-    figures(&args.figures, &ok, &calibrated, &paper)?;
-    println!("\nfigures in {}", args.figures.display());
+    // The tables first: a figure that cannot be drawn loses no result.
     if let Some(path) = &args.json {
         let report = Report {
             trials_per_row: args.trials,
@@ -767,6 +765,9 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         std::fs::write(path, serde_json::to_string_pretty(&report)?)?;
         println!("wrote {}", path.display());
     }
+    std::fs::create_dir_all(&args.figures)?;
+    figures(&args.figures, &ok, &calibrated, &paper)?;
+    println!("\nfigures in {}", args.figures.display());
     Ok(())
 }
 
@@ -961,10 +962,12 @@ fn figures(
     });
     if let Some((_, _, r)) = example {
         // Replay the slides into a fresh estimator, keeping its state after every step.
+        // An ambiguous stick (`repeated`) was not given to the posterior (the next slide
+        // repeats it), so the replay skips it too.
         let mut est = FrictionEstimator::new(&paper_friction)?;
         let mut states = vec![est.clone()];
         let mut cumulative = Vec::new();
-        for (i, s) in r.slides.iter().enumerate() {
+        for (i, s) in r.slides.iter().filter(|s| !s.repeated).enumerate() {
             est.observe(s.stuck)?;
             states.push(est.clone());
             cumulative.push(((i + 1) as f64, est.probability_above(est.next_ratio())));

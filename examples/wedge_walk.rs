@@ -17,7 +17,9 @@ use haptic_foothold::locomotion::{FootholdDecision, RobotFile, stance_size};
 #[cfg(feature = "rerun")]
 use haptic_foothold::sim::recording::{RERUN_VERSION, ROBOT_RATE_HZ, RerunRecorder};
 use haptic_foothold::sim::terrain::{Terrain, TerrainSettings};
-use haptic_foothold::sim::{SimObserver, WalkFoothold, WalkReport, WalkSettings, walk_observed};
+use haptic_foothold::sim::{
+    SimObserver, WalkEvent, WalkEventKind, WalkFoothold, WalkReport, WalkSettings, walk_observed,
+};
 use plotters::prelude::*;
 use serde::Serialize;
 
@@ -92,6 +94,8 @@ struct JsonReport<'a> {
     detours: u32,
     recording: Option<String>,
     footholds: Vec<JsonFoothold<'a>>,
+    /// The faults applied and the layer's reactions ([`WalkReport::events`]).
+    events: &'a [WalkEvent],
 }
 
 fn main() -> ExitCode {
@@ -202,6 +206,14 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         s.terrain.mu,
         s.terrain.tile_size_m
     );
+    if s.faults.any() {
+        println!(
+            "Faults (seed {}): {} ice tiles (mu {})",
+            s.faults.seed,
+            s.faults.ice_tiles,
+            haptic_foothold::sim::faults::ICE_MU
+        );
+    }
     // The recording's file is created before the walk: a bad path fails here.
     #[cfg(feature = "rerun")]
     let mut recorder = match &args.rrd {
@@ -271,6 +283,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             detours: report.detours,
             recording: args.rrd.as_ref().map(|p| p.display().to_string()),
             footholds,
+            events: &report.events,
         };
         std::fs::write(path, serde_json::to_string_pretty(&json)?)?;
         println!("wrote {}", path.display());
@@ -283,6 +296,36 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
 }
 
 fn summary(r: &WalkReport, wall_s: f64) {
+    for e in &r.events {
+        let leg = e.leg.map_or("--", |l| l.short_name());
+        match &e.kind {
+            WalkEventKind::IceTile {
+                tile,
+                center_xy_m,
+                mu_before,
+                mu,
+            } => println!(
+                "fault {:7.2} s: tile {} at ({:.2}, {:.2}) iced, mu {:.2} -> {:.2}",
+                e.time_s, tile.0, center_xy_m[0], center_xy_m[1], mu_before, mu
+            ),
+            WalkEventKind::FootholdOnFaultedTile {
+                tile,
+                decision,
+                reason,
+                mu_est,
+                mu_true,
+            } => println!(
+                "reaction {:7.2} s: {leg} foothold on faulted tile {} {}{} (mu {:.3}, mu* {:.2})",
+                e.time_s,
+                tile.0,
+                decision.name(),
+                reason.map_or(String::new(), |r| format!(" ({r:?})")),
+                mu_est,
+                mu_true
+            ),
+            _ => {}
+        }
+    }
     if let Some(worst) = r
         .footholds
         .iter()

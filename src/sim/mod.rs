@@ -18,6 +18,7 @@
 //! - [`exploration`]: scripted exploration trials around the layer's probe driver.
 //! - [`walk`](mod@walk): the wedge walk, a short driver loop around the
 //!   [`HapticCrawl`](crate::locomotion::HapticCrawl).
+//! - [`faults`]: [`FaultSettings`], faults of the walk's world (ice tiles so far).
 //! - [`observe`]: [`SimObserver`], the hook that sees every tick of a walk or a trial.
 //! - `recording` (feature `rerun`): a 3-D recording of a walk or a trial for the rerun
 //!   viewer, and its read-back.
@@ -28,6 +29,7 @@
 
 pub mod error;
 pub mod exploration;
+pub mod faults;
 mod math;
 pub mod observe;
 pub mod probe;
@@ -45,6 +47,7 @@ pub use exploration::{
     ExplorationResult, ProbeSite, TrialSettings, TrialSpec, run_exploration_trial,
     run_exploration_trial_observed, run_trials, sim_explorer_settings,
 };
+pub use faults::FaultSettings;
 pub use observe::{SimObserver, TickView};
 pub use probe::FootProbe;
 pub use robot::{RobotConfiguration, RobotSimSettings};
@@ -54,7 +57,8 @@ pub use terrain::{
     RandomWedgeSettings, SlopeSettings, SurfaceSample, Terrain, TerrainSettings, TileId, TileSpec,
 };
 pub use walk::{
-    WalkDriver, WalkFoothold, WalkReport, WalkSettings, walk, walk_observed, walk_world,
+    WalkDriver, WalkEvent, WalkEventKind, WalkFoothold, WalkReport, WalkSettings, walk,
+    walk_observed, walk_world,
 };
 pub use world::{
     EvaluationRecord, FootContactTruth, GroundTruth, MonitorSettings, PhysicsSettings, SimSettings,

@@ -448,6 +448,22 @@ impl Terrain {
         self.tiles.get(id.0 as usize)
     }
 
+    /// Sets tile `id`'s friction coefficient (its ground truth; the collider is the
+    /// world's: [`crate::sim::SimWorld::set_tile_mu`]).
+    pub(crate) fn set_tile_mu(&mut self, id: TileId, mu: f64) -> Result<()> {
+        in_range("tile mu", mu, 0.0, 5.0, "[0, 5]")?;
+        let tile = self
+            .tiles
+            .get_mut(id.0 as usize)
+            .ok_or(SimError::OutOfRange {
+                what: "tile id",
+                value: id.0 as f64,
+                allowed: "an index of Terrain::tiles",
+            })?;
+        tile.mu = mu;
+        Ok(())
+    }
+
     /// The tile under world `(x, y)`, if any.
     pub fn tile_at(&self, x: f64, y: f64) -> Option<TileId> {
         if !(x.is_finite() && y.is_finite()) {

@@ -11,10 +11,11 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
 use super::exploration::sim_explorer_settings;
+use super::faults::{FaultSettings, ICE_MU, choose_tiles, ice_tile_candidates};
 use super::observe::{SimObserver, TickView};
 use super::sensors::SensorNoiseSettings;
 use super::stand::StandingSettings;
-use super::terrain::{RandomWedgeSettings, TerrainSettings};
+use super::terrain::{RandomWedgeSettings, TerrainSettings, TileId};
 use super::world::{MonitorSettings, PhysicsSettings, SimSettings, SimWorld};
 use crate::estimation::{ExplorerSettings, FrictionCone};
 use crate::locomotion::{
@@ -58,6 +59,8 @@ pub struct WalkSettings {
     pub plugin: Option<HapticPluginSettings>,
     /// Judge SOCPs per control tick. Default 1.
     pub judge_solves_per_tick: u32,
+    /// Faults of the world ([`FaultSettings`]), all off by default.
+    pub faults: FaultSettings,
 }
 
 impl Default for WalkSettings {
@@ -77,6 +80,7 @@ impl Default for WalkSettings {
             planner: l.planner,
             plugin: l.plugin,
             judge_solves_per_tick: l.judge_solves_per_tick,
+            faults: FaultSettings::default(),
         }
     }
 }
@@ -114,6 +118,7 @@ impl WalkSettings {
         }
         self.sensors.validate()?;
         self.physics.validate()?;
+        self.faults.validate()?;
         self.locomotion().validate()?;
         Ok(())
     }
@@ -247,6 +252,67 @@ pub struct WalkReport {
     pub detours: u32,
     /// Every foothold decision, in order.
     pub footholds: Vec<WalkFoothold>,
+    /// Every fault applied to the world ([`FaultSettings`]) and every reaction of the
+    /// layer (its fault events, detours, its stop, and each decision of a foothold on a
+    /// faulted tile), in order.
+    pub events: Vec<WalkEvent>,
+}
+
+/// One entry of [`WalkReport::events`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WalkEvent {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// The leg it concerns, if one.
+    pub leg: Option<Leg>,
+    /// What happened.
+    pub kind: WalkEventKind,
+}
+
+/// What a [`WalkEvent`] records.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum WalkEventKind {
+    /// Fault: the tile's friction coefficient was set to [`ICE_MU`] before the walk.
+    IceTile {
+        /// The tile.
+        tile: TileId,
+        /// Its centre, world `(x, y)`, m.
+        center_xy_m: [f64; 2],
+        /// Its coefficient before.
+        mu_before: f64,
+        /// Its coefficient now.
+        mu: f64,
+    },
+    /// Reaction: a foothold on a faulted tile was decided.
+    FootholdOnFaultedTile {
+        /// The tile.
+        tile: TileId,
+        /// The decision (`Accepted`, `Rejected`, ...).
+        decision: FootholdDecision,
+        /// Why it was rejected, if it was.
+        reason: Option<RejectReason>,
+        /// The estimated friction coefficient (0 when nothing was estimated).
+        mu_est: f64,
+        /// The tile's true coefficient.
+        mu_true: f64,
+    },
+    /// Reaction: the layer reported a fault (controller held, saturation began,
+    /// internal error), in words.
+    LayerFault {
+        /// The layer's fault.
+        fault: String,
+    },
+    /// Reaction: the layer began a detour.
+    Detour {
+        /// Its waypoint, world, m.
+        waypoint_W: [f64; 3],
+    },
+    /// Reaction: the layer stopped, with its reason in words.
+    Stopped {
+        /// The reason.
+        reason: String,
+    },
 }
 
 /// The wedge walk's world: the seeded field, the sensors and physics of `settings`, no
@@ -346,6 +412,8 @@ pub struct WalkDriver {
     max_time_s: f64,
     /// The foothold record each leg stands on (index into the report), for its slip.
     standing_on: [Option<usize>; 4],
+    /// The tiles a fault changed.
+    faulted: Vec<TileId>,
     done: bool,
 }
 
@@ -368,6 +436,37 @@ impl WalkDriver {
             settings.terrain.start_center_m[1],
             0.0,
         );
+        let mut events = Vec::new();
+        let mut faulted = Vec::new();
+        if settings.faults.ice_tiles > 0 {
+            let feet = std::array::from_fn(|i| world.ground_truth().feet[i].p_W);
+            let candidates = ice_tile_candidates(
+                world.terrain(),
+                &settings.terrain,
+                settings.length_m,
+                &feet,
+                resolved.planner.shift_m,
+            );
+            for tile in choose_tiles(&candidates, settings.faults.ice_tiles, settings.faults.seed)?
+            {
+                let (center_xy_m, mu_before) = world
+                    .terrain()
+                    .tile(tile)
+                    .map_or(([f64::NAN; 2], f64::NAN), |t| (t.center_xy_m, t.mu));
+                world.set_tile_mu(tile, ICE_MU)?;
+                faulted.push(tile);
+                events.push(WalkEvent {
+                    time_s: world.time(),
+                    leg: None,
+                    kind: WalkEventKind::IceTile {
+                        tile,
+                        center_xy_m,
+                        mu_before,
+                        mu: ICE_MU,
+                    },
+                });
+            }
+        }
         let crawl = HapticCrawl::new(model, resolved, start_cone, goal)?;
         let x0 = world.sense().p_WB.x;
         Ok(Self {
@@ -384,7 +483,9 @@ impl WalkDriver {
                 held_ticks: 0,
                 detours: 0,
                 footholds: Vec::new(),
+                events,
             },
+            faulted,
             stop: None,
             x0,
             max_time_s: settings.max_time_s,
@@ -438,13 +539,39 @@ impl WalkDriver {
         if out.held_last_command {
             report.held_ticks += 1;
         }
+        let now = world.time();
         for event in &out.events {
             match event {
                 Event::FootholdDecided(r) => {
                     let f = WalkFoothold::from_record(r, world);
+                    let p = r.position_W;
+                    if let Some(tile) = world
+                        .terrain()
+                        .tile_at(p.x, p.y)
+                        .filter(|t| self.faulted.contains(t))
+                    {
+                        report.events.push(WalkEvent {
+                            time_s: now,
+                            leg: Some(r.leg),
+                            kind: WalkEventKind::FootholdOnFaultedTile {
+                                tile,
+                                decision: r.decision,
+                                reason: r.reason,
+                                mu_est: f.mu_est,
+                                mu_true: f.mu_true,
+                            },
+                        });
+                    }
                     on_foothold(&f);
                     report.footholds.push(f);
                 }
+                Event::Fault(fault) => report.events.push(WalkEvent {
+                    time_s: now,
+                    leg: None,
+                    kind: WalkEventKind::LayerFault {
+                        fault: format!("{fault:?}"),
+                    },
+                }),
                 Event::StepDone { leg, .. } => {
                     world.restart_contact_episode(*leg);
                     self.standing_on[leg.index()] = report
@@ -452,8 +579,26 @@ impl WalkDriver {
                         .iter()
                         .rposition(|f| f.leg == *leg && f.is_stance());
                 }
-                Event::Detour { .. } => report.detours += 1,
-                Event::Stopped(reason) => self.stop = Some(reason.clone()),
+                Event::Detour { leg, waypoint_W } => {
+                    report.detours += 1;
+                    report.events.push(WalkEvent {
+                        time_s: now,
+                        leg: Some(*leg),
+                        kind: WalkEventKind::Detour {
+                            waypoint_W: [waypoint_W.x, waypoint_W.y, waypoint_W.z],
+                        },
+                    });
+                }
+                Event::Stopped(reason) => {
+                    self.stop = Some(reason.clone());
+                    report.events.push(WalkEvent {
+                        time_s: now,
+                        leg: None,
+                        kind: WalkEventKind::Stopped {
+                            reason: reason.to_string(),
+                        },
+                    });
+                }
                 _ => {}
             }
         }

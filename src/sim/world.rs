@@ -459,6 +459,32 @@ impl SimWorld {
         &self.terrain
     }
 
+    /// Changes tile `tile`'s friction coefficient, in the ground truth and in its rapier
+    /// collider (a fault of the world: [`crate::sim::faults`]). The contacts' friction
+    /// is the smaller of the tile's and the foot's ([`CoefficientCombineRule::Min`]).
+    ///
+    /// # Errors
+    /// [`SimError::OutOfRange`] or [`SimError::NonFinite`] for a `mu` outside `[0, 5]`
+    /// or an unknown tile; the world is then unchanged.
+    ///
+    /// [`CoefficientCombineRule::Min`]: rapier3d_f64::prelude::CoefficientCombineRule::Min
+    pub fn set_tile_mu(&mut self, tile: TileId, mu: f64) -> Result<()> {
+        let handle =
+            self.terrain_colliders
+                .get(tile.0 as usize)
+                .copied()
+                .ok_or(SimError::OutOfRange {
+                    what: "tile id",
+                    value: tile.0 as f64,
+                    allowed: "an index of Terrain::tiles",
+                })?;
+        self.terrain.set_tile_mu(tile, mu)?;
+        if let Some(c) = self.physics.colliders.get_mut(handle) {
+            c.set_friction(mu);
+        }
+        Ok(())
+    }
+
     /// The rapier collider of a terrain tile (for tests).
     pub fn tile_collider(&self, tile: TileId) -> Option<ColliderHandle> {
         self.terrain_colliders.get(tile.0 as usize).copied()

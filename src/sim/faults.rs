@@ -1,0 +1,111 @@
+//! Faults of the world for the wedge walk (the `[faults]` section of its settings): what
+//! the simulator does to the robot's world, seeded on its own. The locomotion layer is not
+//! told; how it reacts is its own (no special case in the simulator).
+//!
+//! Implemented so far: ice tiles (`ice_tiles`). The other faults of the campaign (pushes,
+//! sinking tiles, sensor dropouts, a weak leg) are not yet, and their keys are refused as
+//! unknown rather than silently ignored.
+
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::error::{Result, SimError};
+use super::terrain::{RandomWedgeSettings, Terrain, TileId};
+
+/// The friction coefficient of an ice tile.
+pub const ICE_MU: f64 = 0.1;
+
+/// The most ice tiles a walk may ask for.
+pub const MAX_ICE_TILES: usize = 1000;
+
+/// Faults of the walk's world, all off by default.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FaultSettings {
+    /// Seed of the faults' own generator (which tiles, ...), independent of the terrain's
+    /// and the sensors'. Default 0.
+    pub seed: u64,
+    /// This many tiles on the walking line (see [`ice_tile_candidates`]), chosen by
+    /// `seed`, get `mu = ICE_MU` (0.1) whatever the terrain's range. Default 0.
+    pub ice_tiles: usize,
+}
+
+impl FaultSettings {
+    /// Checks every field that does not depend on the field and the robot.
+    ///
+    /// # Errors
+    /// [`SimError::OutOfRange`] for `ice_tiles` above [`MAX_ICE_TILES`].
+    pub fn validate(&self) -> Result<()> {
+        if self.ice_tiles > MAX_ICE_TILES {
+            return Err(SimError::OutOfRange {
+                what: "faults.ice_tiles",
+                value: self.ice_tiles as f64,
+                allowed: "[0, 1000]",
+            });
+        }
+        Ok(())
+    }
+
+    /// Whether any fault is on.
+    pub fn any(&self) -> bool {
+        self.ice_tiles > 0
+    }
+}
+
+/// The tiles on the walking line, in index order: those outside the flat start area whose
+/// square meets the strip the feet walk in, from the start centre to `length_m` + one tile
+/// ahead along world x. The strip's half-width is the farthest standing foot from the
+/// walking line (`feet_W`, world, m) plus `margin_m` (the planner's search about a nominal
+/// foothold).
+pub fn ice_tile_candidates(
+    terrain: &Terrain,
+    field: &RandomWedgeSettings,
+    length_m: f64,
+    feet_W: &[Vector3<f64>; 4],
+    margin_m: f64,
+) -> Vec<TileId> {
+    let [cx, cy] = field.start_center_m;
+    let half_width = feet_W.iter().map(|p| (p.y - cy).abs()).fold(0.0, f64::max) + margin_m;
+    let (x_lo, x_hi) = (cx, cx + length_m + field.tile_size_m);
+    terrain
+        .tiles()
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| {
+            let [tx, ty] = t.center_xy_m;
+            let [hx, hy] = [0.5 * t.size_xy_m[0], 0.5 * t.size_xy_m[1]];
+            let in_start = (tx - cx).abs() <= field.start_half_extent_m[0]
+                && (ty - cy).abs() <= field.start_half_extent_m[1];
+            !in_start
+                && tx + hx > x_lo
+                && tx - hx < x_hi
+                && ty + hy > cy - half_width
+                && ty - hy < cy + half_width
+        })
+        .map(|(i, _)| TileId(i as u32))
+        .collect()
+}
+
+/// `count` of `candidates`, drawn without repetition by `seed`, in index order.
+///
+/// # Errors
+/// [`SimError::OutOfRange`] (`faults.ice_tiles`) when there are fewer candidates than
+/// `count`: the walking line has no more tiles to ice.
+pub fn choose_tiles(candidates: &[TileId], count: usize, seed: u64) -> Result<Vec<TileId>> {
+    if count > candidates.len() {
+        return Err(SimError::OutOfRange {
+            what: "faults.ice_tiles (more than the tiles on the walking line)",
+            value: count as f64,
+            allowed: "at most the tiles on the walking line of this field and length_m",
+        });
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut pool = candidates.to_vec();
+    pool.shuffle(&mut rng);
+    pool.truncate(count);
+    pool.sort();
+    Ok(pool)
+}

@@ -208,10 +208,12 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     );
     if s.faults.any() {
         println!(
-            "Faults (seed {}): {} ice tiles (mu {})",
+            "Faults (seed {}): {} ice tiles (mu {}), sensor dropouts of {} ticks with chance {} per tick",
             s.faults.seed,
             s.faults.ice_tiles,
-            haptic_foothold::sim::faults::ICE_MU
+            haptic_foothold::sim::faults::ICE_MU,
+            s.faults.sensor_dropout_ticks,
+            s.faults.sensor_dropout_probability
         );
     }
     // The recording's file is created before the walk: a bad path fails here.
@@ -296,6 +298,21 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
 }
 
 fn summary(r: &WalkReport, wall_s: f64) {
+    let dropouts = r
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, WalkEventKind::SensorDropout { .. }))
+        .count();
+    if dropouts > 0 {
+        let reported = r
+            .events
+            .iter()
+            .filter(|e| matches!(&e.kind, WalkEventKind::LayerFault { fault } if fault.starts_with("SensorDropout")))
+            .count();
+        println!(
+            "sensor dropouts: {dropouts} applied, {reported} reported by the layer on resuming"
+        );
+    }
     for e in &r.events {
         let leg = e.leg.map_or("--", |l| l.short_name());
         match &e.kind {

@@ -21,7 +21,11 @@ fn iced_walk(robot: &RobotFile, ice_tiles: usize, seed: u64) -> WalkReport {
     let model = robot.model().unwrap();
     let settings = WalkSettings {
         length_m: 1.0,
-        faults: FaultSettings { seed, ice_tiles },
+        faults: FaultSettings {
+            seed,
+            ice_tiles,
+            ..Default::default()
+        },
         ..Default::default()
     };
     walk(&model, &robot.gait, &settings, &mut |_| {}).unwrap()
@@ -103,6 +107,7 @@ fn more_ice_than_the_walking_line_has_is_refused() {
         faults: FaultSettings {
             seed: 0,
             ice_tiles: 50,
+            ..Default::default()
         },
         ..Default::default()
     };
@@ -115,6 +120,7 @@ fn more_ice_than_the_walking_line_has_is_refused() {
         faults: FaultSettings {
             seed: 0,
             ice_tiles: 1001,
+            ..Default::default()
         },
         ..Default::default()
     };
@@ -133,7 +139,8 @@ fn more_ice_than_the_walking_line_has_is_refused() {
         ok.faults,
         FaultSettings {
             seed: 4,
-            ice_tiles: 2
+            ice_tiles: 2,
+            ..Default::default()
         }
     );
     assert_eq!(WalkSettings::default().faults, FaultSettings::default());

@@ -11,8 +11,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use haptic_foothold::FrictionCone;
 use haptic_foothold::locomotion::{
-    Event, FootholdDecision, GaitOverrides, HapticCrawl, LocomotionError, LocomotionSettings,
-    PhaseKind, ResolvedSettings, RobotFacts, RobotFile, TickOutput,
+    Event, Fault, FootholdDecision, GaitOverrides, HapticCrawl, LocomotionError,
+    LocomotionSettings, PhaseKind, ResolvedSettings, RobotFacts, RobotFile, TickOutput,
 };
 use haptic_foothold::planning::RejectReason;
 use haptic_foothold::wbc::{
@@ -286,8 +286,24 @@ fn bad_measurements_are_refused_by_field_and_change_nothing() {
             ));
             assert!(same_output(a.last_output(), &held));
         }
-        let oa = a.step(&state).unwrap().clone();
+        let mut oa = a.step(&state).unwrap().clone();
         let ob = b.step(&state).unwrap().clone();
+        if k % 50 == 25 {
+            // The resuming tick reports the 9 refused samples (8 spoilt fields and the
+            // unnormalised quaternion; the stale time is not a lost sample), one tick
+            // apart from the last good one; that report is the only difference.
+            let at = oa
+                .events
+                .iter()
+                .position(|e| matches!(e, Event::Fault(Fault::SensorDropout { .. })))
+                .expect("the dropout is reported");
+            assert!(
+                matches!(oa.events[at], Event::Fault(Fault::SensorDropout { ticks: 9, gap_s }) if (gap_s - DT).abs() < 1e-12),
+                "{:?}",
+                oa.events[at]
+            );
+            oa.events.remove(at);
+        }
         assert!(
             same_output(&oa, &ob),
             "tick {k}: the bad samples changed the layer"

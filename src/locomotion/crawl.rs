@@ -159,6 +159,15 @@ pub enum StopReason {
     Error(LocomotionError),
     /// [`HapticCrawl::stop`] was called.
     Requested,
+    /// The robot state arrived `gap_s` after the last good one, longer than the gait's
+    /// `max_sensor_gap_s` (`limit_s`): the layer stops (on the first good sample after the
+    /// gap; meanwhile the caller holds the last command).
+    SensorGap {
+        /// Time between the last good sample and this one, s (the samples' clock).
+        gap_s: f64,
+        /// The longest gap the gait rides out, s.
+        limit_s: f64,
+    },
 }
 
 impl std::fmt::Display for StopReason {
@@ -179,6 +188,12 @@ impl std::fmt::Display for StopReason {
             StopReason::Planner(e) => write!(f, "planner: {e}"),
             StopReason::Error(e) => write!(f, "error: {e}"),
             StopReason::Requested => write!(f, "stopped on request"),
+            StopReason::SensorGap { gap_s, limit_s } => write!(
+                f,
+                "no good robot state for {:.1} ms (more than {:.1} ms)",
+                1e3 * gap_s,
+                1e3 * limit_s
+            ),
         }
     }
 }
@@ -194,6 +209,17 @@ pub enum Fault {
     SaturationBegan([bool; 12]),
     /// An internal error; the walk stops with [`StopReason::Error`].
     Internal(LocomotionError),
+    /// The `ticks` robot states before this tick's were refused as invalid
+    /// ([`LocomotionError::InvalidMeasurement`]: NaN, infinite or malformed); the caller
+    /// held the last command and the layer changed nothing meanwhile. Reported on the
+    /// first good sample after them, with `gap_s` the time since the last good sample,
+    /// s (the samples' own clock).
+    SensorDropout {
+        /// Samples refused in a row.
+        ticks: u32,
+        /// Time between the last good sample and this one, s.
+        gap_s: f64,
+    },
 }
 
 /// What happened in a tick.
@@ -619,6 +645,8 @@ pub struct HapticCrawl {
     last_time_s: Option<f64>,
     last_slides: u32,
     was_saturated: bool,
+    /// Robot states refused as invalid since the last good one.
+    lost_samples: u32,
     /// The lifted leg and the bounds of its vertical impedance force, computed when it
     /// lifted ([`ProbeDriver::swing_force_cap`]; `None` inside: no bound could be given).
     swing_cap: Option<(Leg, Option<VerticalForceLimits>)>,
@@ -683,6 +711,7 @@ impl HapticCrawl {
             last_time_s: None,
             last_slides: 0,
             was_saturated: false,
+            lost_samples: 0,
             swing_cap: None,
             roll_track: [None; 4],
             measured_roll: [None; 4],
@@ -766,13 +795,21 @@ impl HapticCrawl {
 
     /// One control tick.
     ///
+    /// A sensor dropout: while the robot state is refused as invalid, the caller holds
+    /// [`HapticCrawl::last_output`]; the layer only counts the refused samples. The first
+    /// good sample after them reports [`Fault::SensorDropout`], and when it comes more
+    /// than the gait's `max_sensor_gap_s` after the last good one (whatever the reason),
+    /// the layer stops with [`StopReason::SensorGap`].
+    ///
     /// # Errors
     /// [`LocomotionError::InvalidMeasurement`] naming the bad field, or
-    /// [`LocomotionError::TimeNotIncreasing`]: the layer is then unchanged and the caller
-    /// keeps applying [`HapticCrawl::last_output`]. The controller's error when its very
-    /// first solve fails (there is no command to hold yet).
+    /// [`LocomotionError::TimeNotIncreasing`]: the layer is then unchanged (but for the
+    /// count of refused samples) and the caller keeps applying
+    /// [`HapticCrawl::last_output`]. The controller's error when its very first solve
+    /// fails (there is no command to hold yet).
     pub fn step(&mut self, state: &RobotState) -> Result<&TickOutput> {
         if let Err(e) = state.validate() {
+            self.lost_samples = self.lost_samples.saturating_add(1);
             let field = match e {
                 WbcError::NonFinite { what } | WbcError::OutOfRange { what, .. } => what,
                 _ => "state",
@@ -791,11 +828,23 @@ impl HapticCrawl {
                 previous_s: prev,
             });
         }
+        let gap_s = self.last_time_s.map_or(0.0, |prev| state.time_s - prev);
         self.controller.prepare(state)?;
         self.data.clone_from(self.controller.data());
         self.last_time_s = Some(state.time_s);
         self.output.events.clear();
         self.output.extra_solves = 0;
+        if self.lost_samples > 0 {
+            self.push(Event::Fault(Fault::SensorDropout {
+                ticks: self.lost_samples,
+                gap_s,
+            }));
+            self.lost_samples = 0;
+        }
+        let limit_s = self.settings.gait.max_sensor_gap_s;
+        if gap_s > limit_s && !self.is_stopped() {
+            self.stop_with(StopReason::SensorGap { gap_s, limit_s });
+        }
         if self.trunk.is_none() {
             self.trunk = Some(TrunkTarget::hold(state.p_WB, state.R_WB));
         }

@@ -80,6 +80,13 @@ pub struct GaitSettings {
     pub max_landing_offset_m: Option<f64>,
     /// Swing damping, N·s/m. Derived: 60 N·s/m scaled by the mass ratio.
     pub swing_damping_nspm: Option<f64>,
+    /// The longest time between two good robot states the gait rides out holding its
+    /// last command, s; a longer gap stops the walk ([`crate::locomotion::StopReason::SensorGap`]).
+    /// Derived: the time a free fall takes over a tenth of the body height,
+    /// `sqrt(0.2 h / g)` (0.095 s on the crate's robot, 38 ticks at 400 Hz): blind, the
+    /// held torques are all that keeps the trunk up, and that is the drop after which a
+    /// stance cannot be trusted to be where it was.
+    pub max_sensor_gap_s: Option<f64>,
     /// Time to move the centre of mass before a lift, s: a smoothstep of the trunk target
     /// whose velocity and acceleration (times the mass) are fed forward. Default 0.6.
     pub com_shift_s: f64,
@@ -140,6 +147,7 @@ impl Default for GaitSettings {
             swing_stiffness_npm: None,
             max_landing_offset_m: None,
             swing_damping_nspm: None,
+            max_sensor_gap_s: None,
             com_shift_s: 0.6,
             swing_speed_mps: 0.6,
             landing_speed_mps: 0.2,
@@ -226,6 +234,8 @@ pub struct ResolvedGait {
     pub swing_stiffness_npm: f64,
     /// Swing damping, N·s/m.
     pub swing_damping_nspm: f64,
+    /// The longest gap between good robot states ridden out, s.
+    pub max_sensor_gap_s: f64,
     /// COM shift time, s.
     pub com_shift_s: f64,
     /// Swing speed, m/s.
@@ -312,6 +322,7 @@ impl LocomotionSettings {
             ("gait.com_margin_m", g.com_margin_m, 0.0, 0.5),
             ("gait.swing_stiffness_npm", g.swing_stiffness_npm, 1.0, 1e6),
             ("gait.swing_damping_nspm", g.swing_damping_nspm, 0.0, 1e5),
+            ("gait.max_sensor_gap_s", g.max_sensor_gap_s, 1e-3, 10.0),
             (
                 "gait.max_landing_offset_m",
                 g.max_landing_offset_m,
@@ -515,6 +526,9 @@ impl LocomotionSettings {
             com_margin_m: com_margin,
             swing_stiffness_npm: g.swing_stiffness_npm.unwrap_or(1500.0 * mass_ratio),
             swing_damping_nspm: g.swing_damping_nspm.unwrap_or(60.0 * mass_ratio),
+            max_sensor_gap_s: g
+                .max_sensor_gap_s
+                .unwrap_or((0.2 * body_height / crate::wbc::model::STANDARD_GRAVITY).sqrt()),
             com_shift_s: g.com_shift_s,
             swing_speed_mps: g.swing_speed_mps,
             landing_speed_mps: g.landing_speed_mps,

@@ -2,9 +2,10 @@
 //! the simulator does to the robot's world, seeded on its own. The locomotion layer is not
 //! told; how it reacts is its own (no special case in the simulator).
 //!
-//! Implemented so far: ice tiles (`ice_tiles`). The other faults of the campaign (pushes,
-//! sinking tiles, sensor dropouts, a weak leg) are not yet, and their keys are refused as
-//! unknown rather than silently ignored.
+//! Implemented so far: ice tiles (`ice_tiles`) and sensor dropouts
+//! (`sensor_dropout_probability`, `sensor_dropout_ticks`). The other faults of the
+//! campaign (pushes, sinking tiles, a weak leg) are not yet, and their keys are refused
+//! as unknown rather than silently ignored.
 
 use nalgebra::Vector3;
 use rand::SeedableRng;
@@ -12,7 +13,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::error::{Result, SimError};
+use super::error::{Result, SimError, in_range};
 use super::terrain::{RandomWedgeSettings, Terrain, TileId};
 
 /// The friction coefficient of an ice tile.
@@ -21,8 +22,11 @@ pub const ICE_MU: f64 = 0.1;
 /// The most ice tiles a walk may ask for.
 pub const MAX_ICE_TILES: usize = 1000;
 
+/// The longest sensor dropout a walk may ask for, ticks.
+pub const MAX_DROPOUT_TICKS: u32 = 100_000;
+
 /// Faults of the walk's world, all off by default.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FaultSettings {
     /// Seed of the faults' own generator (which tiles, ...), independent of the terrain's
@@ -31,13 +35,32 @@ pub struct FaultSettings {
     /// This many tiles on the walking line (see [`ice_tile_candidates`]), chosen by
     /// `seed`, get `mu = ICE_MU` (0.1) whatever the terrain's range. Default 0.
     pub ice_tiles: usize,
+    /// Per control tick, the chance that a sensor dropout begins: the robot state the
+    /// layer gets has NaN in every field for `sensor_dropout_ticks` ticks (the driver then
+    /// applies the layer's last command). In `[0, 1]`. Default 0.
+    pub sensor_dropout_probability: f64,
+    /// The length of a sensor dropout, control ticks, in `[1, 100000]`. Default 4.
+    pub sensor_dropout_ticks: u32,
+}
+
+impl Default for FaultSettings {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            ice_tiles: 0,
+            sensor_dropout_probability: 0.0,
+            sensor_dropout_ticks: 4,
+        }
+    }
 }
 
 impl FaultSettings {
     /// Checks every field that does not depend on the field and the robot.
     ///
     /// # Errors
-    /// [`SimError::OutOfRange`] for `ice_tiles` above [`MAX_ICE_TILES`].
+    /// [`SimError::OutOfRange`] for `ice_tiles` above [`MAX_ICE_TILES`], a dropout
+    /// probability outside `[0, 1]` or a dropout length outside `[1, 100000]` ticks;
+    /// [`SimError::NonFinite`] for a NaN or infinite probability.
     pub fn validate(&self) -> Result<()> {
         if self.ice_tiles > MAX_ICE_TILES {
             return Err(SimError::OutOfRange {
@@ -46,12 +69,26 @@ impl FaultSettings {
                 allowed: "[0, 1000]",
             });
         }
+        in_range(
+            "faults.sensor_dropout_probability",
+            self.sensor_dropout_probability,
+            0.0,
+            1.0,
+            "[0, 1]",
+        )?;
+        if !(1..=MAX_DROPOUT_TICKS).contains(&self.sensor_dropout_ticks) {
+            return Err(SimError::OutOfRange {
+                what: "faults.sensor_dropout_ticks",
+                value: self.sensor_dropout_ticks as f64,
+                allowed: "[1, 100000]",
+            });
+        }
         Ok(())
     }
 
     /// Whether any fault is on.
     pub fn any(&self) -> bool {
-        self.ice_tiles > 0
+        self.ice_tiles > 0 || self.sensor_dropout_probability > 0.0
     }
 }
 

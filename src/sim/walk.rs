@@ -6,7 +6,9 @@
 //! record, stance slip and falls. Everything that decides what the legs do is in
 //! [`crate::locomotion`].
 
-use nalgebra::Vector3;
+use nalgebra::{Quaternion, SVector, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
@@ -20,10 +22,10 @@ use super::world::{MonitorSettings, PhysicsSettings, SimSettings, SimWorld};
 use crate::estimation::{ExplorerSettings, FrictionCone};
 use crate::locomotion::{
     Event, FootholdDecision, FootholdRecord, GaitOverrides, GaitSettings, HapticCrawl,
-    LocomotionSettings, PhaseKind, ProbeSettings, ResolvedSettings, StopReason,
+    LocomotionError, LocomotionSettings, PhaseKind, ProbeSettings, ResolvedSettings, StopReason,
 };
 use crate::planning::{CrawlSettings, HapticPluginSettings, RejectReason};
-use crate::wbc::{ControllerSettings, Leg, LegCommand, RobotModel};
+use crate::wbc::{ControllerSettings, Leg, LegCommand, RobotModel, RobotState};
 
 /// Every setting of a wedge walk (a TOML file of the example maps onto this). The
 /// locomotion sections (`gait`, `controller`, `explorer`, `probe`, `planner`, `plugin`)
@@ -284,6 +286,12 @@ pub enum WalkEventKind {
         /// Its coefficient now.
         mu: f64,
     },
+    /// Fault: a sensor dropout began: the layer gets a robot state with NaN in every
+    /// field for `ticks` control ticks, and the driver applies its last command.
+    SensorDropout {
+        /// Its length, ticks.
+        ticks: u32,
+    },
     /// Reaction: a foothold on a faulted tile was decided.
     FootholdOnFaultedTile {
         /// The tile.
@@ -414,7 +422,28 @@ pub struct WalkDriver {
     standing_on: [Option<usize>; 4],
     /// The tiles a fault changed.
     faulted: Vec<TileId>,
+    /// The faults' generator of the dropouts (its own stream of the faults' seed).
+    fault_rng: ChaCha8Rng,
+    /// Per tick, the chance a dropout begins, and its length in ticks.
+    dropout: (f64, u32),
+    /// Ticks left of the dropout in progress.
+    dropout_left: u32,
     done: bool,
+}
+
+/// What a robot driver delivers during a sensor dropout: NaN in every field.
+fn lost_state() -> RobotState {
+    let nan = f64::NAN;
+    RobotState {
+        time_s: nan,
+        p_WB: Vector3::repeat(nan),
+        R_WB: UnitQuaternion::new_unchecked(Quaternion::new(nan, nan, nan, nan)),
+        v_WB: Vector3::repeat(nan),
+        w_WB: Vector3::repeat(nan),
+        q: SVector::repeat(nan),
+        qd: SVector::repeat(nan),
+        tau_applied: SVector::repeat(nan),
+    }
 }
 
 impl WalkDriver {
@@ -486,6 +515,16 @@ impl WalkDriver {
                 events,
             },
             faulted,
+            fault_rng: {
+                let mut rng = ChaCha8Rng::seed_from_u64(settings.faults.seed);
+                rng.set_stream(1);
+                rng
+            },
+            dropout: (
+                settings.faults.sensor_dropout_probability,
+                settings.faults.sensor_dropout_ticks,
+            ),
+            dropout_left: 0,
             stop: None,
             x0,
             max_time_s: settings.max_time_s,
@@ -533,14 +572,37 @@ impl WalkDriver {
         }
         let world = &mut self.world;
         let report = &mut self.report;
-        let state = world.sense();
-        let out = self.crawl.step(&state)?;
+        let now = world.time();
+        let mut state = world.sense();
+        // A sensor dropout (a fault): the state is lost for its ticks.
+        let (p, ticks) = self.dropout;
+        if self.dropout_left == 0 && p > 0.0 && self.fault_rng.random::<f64>() < p {
+            self.dropout_left = ticks;
+            report.events.push(WalkEvent {
+                time_s: now,
+                leg: None,
+                kind: WalkEventKind::SensorDropout { ticks },
+            });
+        }
+        let dropping = self.dropout_left > 0;
+        if dropping {
+            self.dropout_left -= 1;
+            state = lost_state();
+        }
+        // A robot's loop: a refused state is answered by holding the last command.
+        let stepped = match self.crawl.step(&state) {
+            Ok(_) => true,
+            Err(LocomotionError::InvalidMeasurement { .. }) if dropping => false,
+            Err(e) => return Err(e.into()),
+        };
+        let out = self.crawl.last_output();
         world.apply(&out.tau)?;
-        if out.held_last_command {
+        if stepped && out.held_last_command {
             report.held_ticks += 1;
         }
-        let now = world.time();
-        for event in &out.events {
+        let no_events: &[Event] = &[];
+        let events = if stepped { &out.events[..] } else { no_events };
+        for event in events {
             match event {
                 Event::FootholdDecided(r) => {
                     let f = WalkFoothold::from_record(r, world);
@@ -608,12 +670,14 @@ impl WalkDriver {
         if let Some(o) = observer {
             let crawl = &self.crawl;
             let out = crawl.last_output();
+            // A held tick (dropout) has no events of its own.
+            let events = if stepped { &out.events[..] } else { no_events };
             // The probe while a leg explores or its exploration is judged, and in the tick
             // its last slide or its decision ended the exploration.
             let exploring = matches!(
                 crawl.phase(),
                 PhaseKind::Touching | PhaseKind::Sliding | PhaseKind::Judging
-            ) || out.events.iter().any(|e| match e {
+            ) || events.iter().any(|e| match e {
                 Event::SlideDone { .. } => true,
                 Event::FootholdDecided(r) => r.estimate.is_some(),
                 _ => false,
@@ -623,7 +687,7 @@ impl WalkDriver {
                 legs: &out.legs,
                 forces: out.forces.as_ref(),
                 probe: exploring.then(|| crawl.probe()),
-                events: &out.events,
+                events,
             });
         }
         let record = world.record();

@@ -1,0 +1,265 @@
+//! Sensor dropouts (`[faults] sensor_dropout_probability`, `sensor_dropout_ticks`): the
+//! robot state arrives with NaN in every field. The layer refuses it and changes nothing,
+//! the caller holds its last command, the first good sample reports the dropout, and a gap
+//! longer than the gait's `max_sensor_gap_s` stops the walk with the reason.
+#![cfg(feature = "sim")]
+
+use haptic_foothold::FrictionCone;
+use haptic_foothold::locomotion::{
+    Event, Fault, HapticCrawl, LocomotionError, LocomotionSettings, PhaseKind, ResolvedSettings,
+    RobotFile, StopReason, TickOutput,
+};
+use haptic_foothold::sim::{FaultSettings, SimError, WalkEventKind, WalkSettings, walk};
+use haptic_foothold::wbc::{Leg, RobotModel, RobotState};
+use nalgebra::{Quaternion, SVector, UnitQuaternion, Vector3};
+
+const DT: f64 = 0.0025;
+
+fn robot(name: &str) -> (RobotFile, RobotModel) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets")
+        .join(name);
+    let file = RobotFile::load(&path).unwrap();
+    let model = file.model().unwrap();
+    (file, model)
+}
+
+fn resolved(file: &RobotFile, model: &RobotModel) -> ResolvedSettings {
+    LocomotionSettings {
+        fixed_cone_mu: Some(0.8),
+        ..Default::default()
+    }
+    .resolve(model, &file.gait)
+    .unwrap()
+}
+
+/// The robot standing level on flat ground at z = 0 in its resolved pose, at rest.
+fn standing_state(model: &RobotModel, s: &ResolvedSettings, time_s: f64) -> RobotState {
+    let q = SVector::<f64, 12>::from_column_slice(&s.gait.standing_q);
+    let r = model.leg(Leg::LeftFront).foot_radius.unwrap_or(0.0);
+    let mut data = model.make_data();
+    model
+        .update(
+            &mut data,
+            &Vector3::zeros(),
+            &UnitQuaternion::identity(),
+            &q,
+        )
+        .unwrap();
+    let foot_z = data.foot_position(Leg::LeftFront).z;
+    let p = Vector3::new(0.0, 0.0, r - foot_z);
+    RobotState::at_rest(time_s, p, UnitQuaternion::identity(), q)
+}
+
+fn lost() -> RobotState {
+    let nan = f64::NAN;
+    RobotState {
+        time_s: nan,
+        p_WB: Vector3::repeat(nan),
+        R_WB: UnitQuaternion::new_unchecked(Quaternion::new(nan, nan, nan, nan)),
+        v_WB: Vector3::repeat(nan),
+        w_WB: Vector3::repeat(nan),
+        q: SVector::repeat(nan),
+        qd: SVector::repeat(nan),
+        tau_applied: SVector::repeat(nan),
+    }
+}
+
+fn new_crawl(model: &RobotModel, s: &ResolvedSettings) -> HapticCrawl {
+    let cone = FrictionCone::new(Vector3::z(), 0.8, 0.0).unwrap();
+    HapticCrawl::new(model, s.clone(), cone, Vector3::new(3.0, 0.0, 0.0)).unwrap()
+}
+
+fn same_command(a: &TickOutput, b: &TickOutput) -> bool {
+    a.tau == b.tau && a.phase == b.phase && a.legs == b.legs && a.trunk == b.trunk
+}
+
+/// During a dropout every sample is refused and the command to hold is the last good one,
+/// with no state change: a twin that never saw the lost samples (nor their ticks) gives the
+/// same commands afterwards. The resuming tick reports the dropout, and the walk goes on
+/// (it leaves settling and shifts its centre of mass on both robots).
+#[test]
+fn a_dropout_holds_the_last_command_and_walking_resumes() {
+    for name in ["quadruped.toml", "compact.toml"] {
+        let (file, model) = robot(name);
+        let s = resolved(&file, &model);
+        let mut a = new_crawl(&model, &s);
+        let mut b = new_crawl(&model, &s);
+        let mut dropouts = 0;
+        let mut k = 0usize;
+        let mut phases = Vec::new();
+        while k < 1200 {
+            let t = k as f64 * DT;
+            if k % 97 == 40 {
+                // Four ticks lost: each refused, the held command unchanged.
+                let held = a.last_output().clone();
+                for _ in 0..4 {
+                    match a.step(&lost()) {
+                        Err(LocomotionError::InvalidMeasurement { .. }) => {}
+                        other => panic!("{name}: a lost sample was not refused: {other:?}"),
+                    }
+                    assert!(same_command(a.last_output(), &held), "{name}");
+                    assert_eq!(a.last_output().events, held.events, "{name}");
+                    assert_eq!(a.phase(), held.phase, "{name}");
+                }
+                k += 4;
+                dropouts += 1;
+                let t = k as f64 * DT;
+                let state = standing_state(&model, &s, t);
+                let mut oa = a.step(&state).unwrap().clone();
+                let ob = b.step(&state).unwrap().clone();
+                let at = oa
+                    .events
+                    .iter()
+                    .position(|e| matches!(e, Event::Fault(Fault::SensorDropout { .. })))
+                    .unwrap_or_else(|| panic!("{name}: the dropout is not reported"));
+                match oa.events[at] {
+                    Event::Fault(Fault::SensorDropout { ticks, gap_s }) => {
+                        assert_eq!(ticks, 4);
+                        assert!((gap_s - 5.0 * DT).abs() < 1e-9, "{gap_s}");
+                    }
+                    _ => unreachable!(),
+                }
+                oa.events.remove(at);
+                assert!(
+                    same_command(&oa, &ob) && oa.events == ob.events,
+                    "{name}: the dropout changed the layer"
+                );
+                k += 1;
+                continue;
+            }
+            let state = standing_state(&model, &s, t);
+            let oa = a.step(&state).unwrap().clone();
+            let ob = b.step(&state).unwrap().clone();
+            assert!(same_command(&oa, &ob) && oa.events == ob.events, "{name}");
+            if phases.last() != Some(&oa.phase) {
+                phases.push(oa.phase);
+            }
+            k += 1;
+        }
+        assert!(dropouts >= 10, "{name}: {dropouts}");
+        assert!(
+            phases.contains(&PhaseKind::ComShift),
+            "{name}: the walk did not go on: {phases:?}"
+        );
+        assert!(!a.is_stopped(), "{name}");
+    }
+}
+
+/// A good sample after more than the gait's `max_sensor_gap_s` stops the walk with the
+/// gap and the limit; the derived limit is the free-fall time over a tenth of the body
+/// height.
+#[test]
+fn a_gap_longer_than_the_limit_stops_the_walk() {
+    let (file, model) = robot("quadruped.toml");
+    let s = resolved(&file, &model);
+    let limit = s.gait.max_sensor_gap_s;
+    let expected = (0.2 * s.gait.body_height_m / 9.81).sqrt();
+    assert!((limit - expected).abs() < 1e-12, "{limit} vs {expected}");
+    assert!((0.05..0.2).contains(&limit), "{limit}");
+    let mut c = new_crawl(&model, &s);
+    let mut t = 0.0;
+    for _ in 0..100 {
+        t += DT;
+        c.step(&standing_state(&model, &s, t)).unwrap();
+    }
+    // Lost samples for just under the limit: the walk rides it out.
+    let ticks = (limit / DT).floor() as usize - 1;
+    for _ in 0..ticks {
+        assert!(c.step(&lost()).is_err());
+    }
+    t += (ticks + 1) as f64 * DT;
+    c.step(&standing_state(&model, &s, t)).unwrap();
+    assert!(!c.is_stopped());
+    // Then a gap beyond it.
+    for _ in 0..(ticks + 5) {
+        assert!(c.step(&lost()).is_err());
+    }
+    t += (ticks + 6) as f64 * DT;
+    let out = c.step(&standing_state(&model, &s, t)).unwrap().clone();
+    assert!(c.is_stopped());
+    let stop = out.events.iter().find_map(|e| match e {
+        Event::Stopped(r) => Some(r.clone()),
+        _ => None,
+    });
+    match stop {
+        Some(StopReason::SensorGap { gap_s, limit_s }) => {
+            assert!(gap_s > limit_s && limit_s == limit, "{gap_s} {limit_s}");
+        }
+        other => panic!("expected a sensor-gap stop, got {other:?}"),
+    }
+}
+
+/// A 1 m walk with a dropout of 4 ticks started with chance 0.002 per tick: every dropout
+/// is held and reported on resuming, and the walk gets across without a fall or a stance
+/// slip above 1 mm.
+#[test]
+fn a_walk_rides_out_its_dropouts() {
+    let (file, model) = robot("quadruped.toml");
+    let settings = WalkSettings {
+        length_m: 1.0,
+        faults: FaultSettings {
+            seed: 1,
+            sensor_dropout_probability: 0.002,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let report = walk(&model, &file.gait, &settings, &mut |_| {}).unwrap();
+    let applied = report
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, WalkEventKind::SensorDropout { ticks: 4 }))
+        .count();
+    let reported = report
+        .events
+        .iter()
+        .filter(|e| {
+            matches!(&e.kind, WalkEventKind::LayerFault { fault } if fault.starts_with("SensorDropout { ticks: 4"))
+        })
+        .count();
+    println!(
+        "{}: {:.2} m, {:.1} s, {applied} dropouts, {reported} reported, slip {:.3} mm",
+        report.stop_reason,
+        report.distance_m,
+        report.sim_time_s,
+        report.max_stance_slip_m * 1e3
+    );
+    assert!(applied > 20, "{applied}");
+    assert!(
+        reported == applied || reported + 1 == applied,
+        "{applied} applied, {reported} reported"
+    );
+    assert!(!report.fell);
+    assert!(report.reached_goal, "{}", report.stop_reason);
+    assert!(report.max_stance_slip_m <= 1e-3);
+}
+
+#[test]
+fn bad_dropout_settings_are_refused() {
+    for (p, ticks, what) in [
+        (1.5, 4, "faults.sensor_dropout_probability"),
+        (-0.1, 4, "faults.sensor_dropout_probability"),
+        (0.01, 0, "faults.sensor_dropout_ticks"),
+        (0.01, 100_001, "faults.sensor_dropout_ticks"),
+    ] {
+        let f = FaultSettings {
+            sensor_dropout_probability: p,
+            sensor_dropout_ticks: ticks,
+            ..Default::default()
+        };
+        assert!(
+            matches!(f.validate(), Err(SimError::OutOfRange { what: w, .. }) if w == what),
+            "{p} {ticks}"
+        );
+    }
+    let f = FaultSettings {
+        sensor_dropout_probability: f64::NAN,
+        ..Default::default()
+    };
+    assert!(f.validate().is_err());
+    assert_eq!(FaultSettings::default().sensor_dropout_ticks, 4);
+    let mut g = LocomotionSettings::default();
+    g.gait.max_sensor_gap_s = Some(0.0);
+    assert!(g.validate().is_err());
+}

@@ -4,25 +4,21 @@
 //! longer than the gait's `max_sensor_gap_s` stops the walk with the reason.
 #![cfg(feature = "sim")]
 
+#[path = "common/mod.rs"]
+mod common;
+
+use common::{robot, standing_state};
 use haptic_foothold::FrictionCone;
 use haptic_foothold::locomotion::{
     Event, Fault, HapticCrawl, LocomotionError, LocomotionSettings, PhaseKind, ResolvedSettings,
     RobotFile, StopReason, TickOutput,
 };
+use haptic_foothold::sim::faults::lost_robot_state;
 use haptic_foothold::sim::{FaultSettings, SimError, WalkEventKind, WalkSettings, walk};
-use haptic_foothold::wbc::{Leg, RobotModel, RobotState};
-use nalgebra::{Quaternion, SVector, UnitQuaternion, Vector3};
+use haptic_foothold::wbc::RobotModel;
+use nalgebra::Vector3;
 
 const DT: f64 = 0.0025;
-
-fn robot(name: &str) -> (RobotFile, RobotModel) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assets")
-        .join(name);
-    let file = RobotFile::load(&path).unwrap();
-    let model = file.model().unwrap();
-    (file, model)
-}
 
 fn resolved(file: &RobotFile, model: &RobotModel) -> ResolvedSettings {
     LocomotionSettings {
@@ -31,38 +27,6 @@ fn resolved(file: &RobotFile, model: &RobotModel) -> ResolvedSettings {
     }
     .resolve(model, &file.gait)
     .unwrap()
-}
-
-/// The robot standing level on flat ground at z = 0 in its resolved pose, at rest.
-fn standing_state(model: &RobotModel, s: &ResolvedSettings, time_s: f64) -> RobotState {
-    let q = SVector::<f64, 12>::from_column_slice(&s.gait.standing_q);
-    let r = model.leg(Leg::LeftFront).foot_radius.unwrap_or(0.0);
-    let mut data = model.make_data();
-    model
-        .update(
-            &mut data,
-            &Vector3::zeros(),
-            &UnitQuaternion::identity(),
-            &q,
-        )
-        .unwrap();
-    let foot_z = data.foot_position(Leg::LeftFront).z;
-    let p = Vector3::new(0.0, 0.0, r - foot_z);
-    RobotState::at_rest(time_s, p, UnitQuaternion::identity(), q)
-}
-
-fn lost() -> RobotState {
-    let nan = f64::NAN;
-    RobotState {
-        time_s: nan,
-        p_WB: Vector3::repeat(nan),
-        R_WB: UnitQuaternion::new_unchecked(Quaternion::new(nan, nan, nan, nan)),
-        v_WB: Vector3::repeat(nan),
-        w_WB: Vector3::repeat(nan),
-        q: SVector::repeat(nan),
-        qd: SVector::repeat(nan),
-        tau_applied: SVector::repeat(nan),
-    }
 }
 
 fn new_crawl(model: &RobotModel, s: &ResolvedSettings) -> HapticCrawl {
@@ -94,7 +58,7 @@ fn a_dropout_holds_the_last_command_and_walking_resumes() {
                 // Four ticks lost: each refused, the held command unchanged.
                 let held = a.last_output().clone();
                 for _ in 0..4 {
-                    match a.step(&lost()) {
+                    match a.step(&lost_robot_state()) {
                         Err(LocomotionError::InvalidMeasurement { .. }) => {}
                         other => panic!("{name}: a lost sample was not refused: {other:?}"),
                     }
@@ -166,14 +130,14 @@ fn a_gap_longer_than_the_limit_stops_the_walk() {
     // Lost samples for just under the limit: the walk rides it out.
     let ticks = (limit / DT).floor() as usize - 1;
     for _ in 0..ticks {
-        assert!(c.step(&lost()).is_err());
+        assert!(c.step(&lost_robot_state()).is_err());
     }
     t += (ticks + 1) as f64 * DT;
     c.step(&standing_state(&model, &s, t)).unwrap();
     assert!(!c.is_stopped());
     // Then a gap beyond it.
     for _ in 0..(ticks + 5) {
-        assert!(c.step(&lost()).is_err());
+        assert!(c.step(&lost_robot_state()).is_err());
     }
     t += (ticks + 6) as f64 * DT;
     let out = c.step(&standing_state(&model, &s, t)).unwrap().clone();

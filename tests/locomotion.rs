@@ -9,6 +9,10 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+#[path = "common/mod.rs"]
+mod common;
+
+use common::{robot, standing_state};
 use haptic_foothold::FrictionCone;
 use haptic_foothold::locomotion::{
     Event, Fault, FootholdDecision, GaitOverrides, HapticCrawl, LocomotionError,
@@ -43,15 +47,6 @@ static GLOBAL: Counting = Counting;
 
 const DT: f64 = 0.0025;
 
-fn robot(name: &str) -> (RobotFile, RobotModel) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assets")
-        .join(name);
-    let file = RobotFile::load(&path).unwrap();
-    let model = file.model().unwrap();
-    (file, model)
-}
-
 fn resolved(file: &RobotFile, model: &RobotModel, fixed: Option<f64>) -> ResolvedSettings {
     LocomotionSettings {
         fixed_cone_mu: fixed,
@@ -59,24 +54,6 @@ fn resolved(file: &RobotFile, model: &RobotModel, fixed: Option<f64>) -> Resolve
     }
     .resolve(model, &file.gait)
     .unwrap()
-}
-
-/// The robot standing level on flat ground at z = 0 in its resolved pose, at rest.
-fn standing_state(model: &RobotModel, s: &ResolvedSettings, time_s: f64) -> RobotState {
-    let q = SVector::<f64, 12>::from_column_slice(&s.gait.standing_q);
-    let r = model.leg(Leg::LeftFront).foot_radius.unwrap_or(0.0);
-    let mut data = model.make_data();
-    model
-        .update(
-            &mut data,
-            &Vector3::zeros(),
-            &UnitQuaternion::identity(),
-            &q,
-        )
-        .unwrap();
-    let foot_z = data.foot_position(Leg::LeftFront).z;
-    let p = Vector3::new(0.0, 0.0, r - foot_z);
-    RobotState::at_rest(time_s, p, UnitQuaternion::identity(), q)
 }
 
 /// The torques that make the residual force estimate of `leg` read `f_W` (the ground

@@ -7,7 +7,7 @@
 //! campaign (pushes, sinking tiles, a weak leg) are not yet, and their keys are refused
 //! as unknown rather than silently ignored.
 
-use nalgebra::Vector3;
+use nalgebra::{Quaternion, SVector, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
 use super::terrain::{RandomWedgeSettings, Terrain, TileId};
+use crate::wbc::RobotState;
 
 /// The friction coefficient of an ice tile.
 pub const ICE_MU: f64 = 0.1;
@@ -145,4 +146,20 @@ pub fn choose_tiles(candidates: &[TileId], count: usize, seed: u64) -> Result<Ve
     pool.truncate(count);
     pool.sort();
     Ok(pool)
+}
+
+/// What a robot driver delivers during a sensor dropout: NaN in every field (time, pose,
+/// twist, joint angles and rates, applied torques).
+pub fn lost_robot_state() -> RobotState {
+    let nan = f64::NAN;
+    RobotState {
+        time_s: nan,
+        p_WB: Vector3::repeat(nan),
+        R_WB: UnitQuaternion::new_unchecked(Quaternion::new(nan, nan, nan, nan)),
+        v_WB: Vector3::repeat(nan),
+        w_WB: Vector3::repeat(nan),
+        q: SVector::repeat(nan),
+        qd: SVector::repeat(nan),
+        tau_applied: SVector::repeat(nan),
+    }
 }

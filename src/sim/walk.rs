@@ -6,14 +6,14 @@
 //! record, stance slip and falls. Everything that decides what the legs do is in
 //! [`crate::locomotion`].
 
-use nalgebra::{Quaternion, SVector, UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
 use super::exploration::sim_explorer_settings;
-use super::faults::{FaultSettings, ICE_MU, choose_tiles, ice_tile_candidates};
+use super::faults::{FaultSettings, ICE_MU, choose_tiles, ice_tile_candidates, lost_robot_state};
 use super::observe::{SimObserver, TickView};
 use super::sensors::SensorNoiseSettings;
 use super::stand::StandingSettings;
@@ -25,7 +25,7 @@ use crate::locomotion::{
     LocomotionError, LocomotionSettings, PhaseKind, ProbeSettings, ResolvedSettings, StopReason,
 };
 use crate::planning::{CrawlSettings, HapticPluginSettings, RejectReason};
-use crate::wbc::{ControllerSettings, Leg, LegCommand, RobotModel, RobotState};
+use crate::wbc::{ControllerSettings, Leg, LegCommand, RobotModel};
 
 /// Every setting of a wedge walk (a TOML file of the example maps onto this). The
 /// locomotion sections (`gait`, `controller`, `explorer`, `probe`, `planner`, `plugin`)
@@ -431,21 +431,6 @@ pub struct WalkDriver {
     done: bool,
 }
 
-/// What a robot driver delivers during a sensor dropout: NaN in every field.
-fn lost_state() -> RobotState {
-    let nan = f64::NAN;
-    RobotState {
-        time_s: nan,
-        p_WB: Vector3::repeat(nan),
-        R_WB: UnitQuaternion::new_unchecked(Quaternion::new(nan, nan, nan, nan)),
-        v_WB: Vector3::repeat(nan),
-        w_WB: Vector3::repeat(nan),
-        q: SVector::repeat(nan),
-        qd: SVector::repeat(nan),
-        tau_applied: SVector::repeat(nan),
-    }
-}
-
 impl WalkDriver {
     /// The world of [`walk_world`] and a fresh layer, before the first tick.
     ///
@@ -587,7 +572,7 @@ impl WalkDriver {
         let dropping = self.dropout_left > 0;
         if dropping {
             self.dropout_left -= 1;
-            state = lost_state();
+            state = lost_robot_state();
         }
         // A robot's loop: a refused state is answered by holding the last command.
         let stepped = match self.crawl.step(&state) {

@@ -331,3 +331,40 @@ pub fn forces_in_cones(
     }
     f
 }
+
+/// The robot standing level on flat ground at z = 0 in the resolved pose `s`, at rest.
+pub fn standing_state(
+    model: &haptic_foothold::wbc::RobotModel,
+    s: &haptic_foothold::locomotion::ResolvedSettings,
+    time_s: f64,
+) -> haptic_foothold::wbc::RobotState {
+    let q = nalgebra::SVector::<f64, 12>::from_column_slice(&s.gait.standing_q);
+    let r = model.leg(Leg::LeftFront).foot_radius.unwrap_or(0.0);
+    let mut data = model.make_data();
+    model
+        .update(
+            &mut data,
+            &Vector3::zeros(),
+            &UnitQuaternion::identity(),
+            &q,
+        )
+        .unwrap();
+    let foot_z = data.foot_position(Leg::LeftFront).z;
+    let p = Vector3::new(0.0, 0.0, r - foot_z);
+    haptic_foothold::wbc::RobotState::at_rest(time_s, p, UnitQuaternion::identity(), q)
+}
+
+/// The robot file `assets/<name>` and its model.
+pub fn robot(
+    name: &str,
+) -> (
+    haptic_foothold::locomotion::RobotFile,
+    haptic_foothold::wbc::RobotModel,
+) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets")
+        .join(name);
+    let file = haptic_foothold::locomotion::RobotFile::load(&path).unwrap();
+    let model = file.model().unwrap();
+    (file, model)
+}

@@ -115,9 +115,7 @@ pub fn ice_tile_candidates(
         .filter(|(_, t)| {
             let [tx, ty] = t.center_xy_m;
             let [hx, hy] = [0.5 * t.size_xy_m[0], 0.5 * t.size_xy_m[1]];
-            let in_start = (tx - cx).abs() <= field.start_half_extent_m[0]
-                && (ty - cy).abs() <= field.start_half_extent_m[1];
-            !in_start
+            !field.in_start_area(tx, ty)
                 && tx + hx > x_lo
                 && tx - hx < x_hi
                 && ty + hy > cy - half_width

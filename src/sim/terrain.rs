@@ -175,6 +175,12 @@ fn check_range(
 }
 
 impl RandomWedgeSettings {
+    /// Whether a tile centred at world `(x, y)`, m, belongs to the flat start area.
+    pub fn in_start_area(&self, x: f64, y: f64) -> bool {
+        (x - self.start_center_m[0]).abs() <= self.start_half_extent_m[0]
+            && (y - self.start_center_m[1]).abs() <= self.start_half_extent_m[1]
+    }
+
     /// Checks every field.
     ///
     /// # Errors
@@ -386,9 +392,7 @@ impl Terrain {
                         let direction = rng.random_range(0.0..std::f64::consts::TAU);
                         let mu = rng.random_range(s.mu[0]..=s.mu[1]);
                         let h = rng.random_range(s.center_height_m[0]..=s.center_height_m[1]);
-                        let in_start = (cx - s.start_center_m[0]).abs() <= s.start_half_extent_m[0]
-                            && (cy - s.start_center_m[1]).abs() <= s.start_half_extent_m[1];
-                        tiles.push(if in_start {
+                        tiles.push(if s.in_start_area(cx, cy) {
                             TileSpec::flat([cx, cy], [s.tile_size_m; 2], s.start_mu)
                         } else {
                             TileSpec {

@@ -44,6 +44,8 @@ fn phase_name(p: PhaseKind) -> &'static str {
         PhaseKind::Judging => "judge",
         PhaseKind::Recalling => "recall",
         PhaseKind::Landing => "landing",
+        PhaseKind::PuttingDown => "put_down",
+        PhaseKind::Steadying => "steady",
         PhaseKind::Stopped => "stopped",
     }
 }

@@ -91,6 +91,8 @@ struct JsonReport<'a> {
     sim_time_s: f64,
     wall_time_s: f64,
     max_stance_slip_m: f64,
+    /// Leaving out the slip during a push and the 0.5 s after it.
+    max_stance_slip_outside_push_m: f64,
     detours: u32,
     recording: Option<String>,
     footholds: Vec<JsonFoothold<'a>>,
@@ -207,13 +209,21 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         s.terrain.tile_size_m
     );
     if s.faults.any() {
+        let f = &s.faults;
         println!(
-            "Faults (seed {}): {} ice tiles (mu {}), sensor dropouts of {} ticks with chance {} per tick",
-            s.faults.seed,
-            s.faults.ice_tiles,
+            "Faults (seed {}): pushes of {} x weight for {} s every {} s on average; {} ice tiles (mu {}); explored tiles sink {} m with chance {}; sensor dropouts of {} ticks with chance {} per tick; weak leg {} at {} of its torque limits",
+            f.seed,
+            f.push_weight_fraction,
+            f.push_duration_s,
+            f.push_interval_s,
+            f.ice_tiles,
             haptic_foothold::sim::faults::ICE_MU,
-            s.faults.sensor_dropout_ticks,
-            s.faults.sensor_dropout_probability
+            f.sink_depth_m,
+            f.sink_probability,
+            f.sensor_dropout_ticks,
+            f.sensor_dropout_probability,
+            f.weak_leg.as_deref().unwrap_or("none"),
+            f.weak_leg_factor
         );
     }
     // The recording's file is created before the walk: a bad path fails here.
@@ -282,6 +292,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             sim_time_s: report.sim_time_s,
             wall_time_s: wall_s,
             max_stance_slip_m: report.max_stance_slip_m,
+            max_stance_slip_outside_push_m: report.max_stance_slip_outside_push_m,
             detours: report.detours,
             recording: args.rrd.as_ref().map(|p| p.display().to_string()),
             footholds,
@@ -339,6 +350,53 @@ fn summary(r: &WalkReport, wall_s: f64) {
                 reason.map_or(String::new(), |r| format!(" ({r:?})")),
                 mu_est,
                 mu_true
+            ),
+            WalkEventKind::Push {
+                force_W,
+                duration_s,
+                phase,
+            } => println!(
+                "fault {:7.2} s: push ({:.1}, {:.1}) N for {duration_s} s during {phase:?}",
+                e.time_s, force_W[0], force_W[1]
+            ),
+            WalkEventKind::TileSank { tile, depth_m } => println!(
+                "fault {:7.2} s: tile {} sank {depth_m} m after {leg} explored it",
+                e.time_s, tile.0
+            ),
+            WalkEventKind::TileSinkSkipped { tile, standing } => println!(
+                "fault {:7.2} s: tile {} not sunk ({} stands on it)",
+                e.time_s,
+                tile.0,
+                standing.short_name()
+            ),
+            WalkEventKind::WeakLeg { factor } => {
+                println!(
+                    "fault {:7.2} s: {leg} weak, {factor} of its torque limits",
+                    e.time_s
+                )
+            }
+            WalkEventKind::LayerFault { fault } if !fault.starts_with("SensorDropout") => {
+                println!("reaction {:7.2} s: {leg} {fault}", e.time_s)
+            }
+            WalkEventKind::StepAborted { phase } => {
+                println!(
+                    "reaction {:7.2} s: {leg} step aborted while {phase:?}",
+                    e.time_s
+                )
+            }
+            WalkEventKind::PutDown { position_W } => println!(
+                "reaction {:7.2} s: {leg} put down at ({:.2}, {:.2}, {:.2})",
+                e.time_s, position_W[0], position_W[1], position_W[2]
+            ),
+            WalkEventKind::StepResumed => {
+                println!("reaction {:7.2} s: {leg} step resumed", e.time_s)
+            }
+            WalkEventKind::Stopped { reason } => {
+                println!("reaction {:7.2} s: stopped: {reason}", e.time_s)
+            }
+            WalkEventKind::Detour { waypoint_W } => println!(
+                "reaction {:7.2} s: {leg} detour to ({:.2}, {:.2})",
+                e.time_s, waypoint_W[0], waypoint_W[1]
             ),
             _ => {}
         }

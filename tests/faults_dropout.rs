@@ -52,6 +52,7 @@ fn a_dropout_holds_the_last_command_and_walking_resumes() {
         let mut dropouts = 0;
         let mut k = 0usize;
         let mut phases = Vec::new();
+        let mut stops = Vec::new();
         while k < 1200 {
             let t = k as f64 * DT;
             if k % 97 == 40 {
@@ -96,6 +97,11 @@ fn a_dropout_holds_the_last_command_and_walking_resumes() {
             let oa = a.step(&state).unwrap().clone();
             let ob = b.step(&state).unwrap().clone();
             assert!(same_command(&oa, &ob) && oa.events == ob.events, "{name}");
+            for e in &oa.events {
+                if let Event::Stopped(r) = e {
+                    stops.push(r.clone());
+                }
+            }
             if phases.last() != Some(&oa.phase) {
                 phases.push(oa.phase);
             }
@@ -106,7 +112,15 @@ fn a_dropout_holds_the_last_command_and_walking_resumes() {
             phases.contains(&PhaseKind::ComShift),
             "{name}: the walk did not go on: {phases:?}"
         );
-        assert!(!a.is_stopped(), "{name}");
+        // No stop for want of samples. (The synthetic state never moves: once a leg
+        // lifts, the three-legged stance cannot hold the trunk it believes unshifted, and
+        // the layer may stop for that: `StopReason::StanceUnheld`.)
+        assert!(
+            stops
+                .iter()
+                .all(|r| !matches!(r, StopReason::SensorGap { .. })),
+            "{name}: {stops:?}"
+        );
     }
 }
 
@@ -226,4 +240,73 @@ fn bad_dropout_settings_are_refused() {
     let mut g = LocomotionSettings::default();
     g.gait.max_sensor_gap_s = Some(0.0);
     assert!(g.validate().is_err());
+}
+
+/// A gap longer than the limit while a leg probes: the layer puts the probing foot down
+/// where it is and reports the stop once it stands, so the robot stops on four legs (both
+/// robots, in the simulator: the caller holds the last command through the gap).
+#[test]
+fn a_gap_while_a_leg_probes_stops_on_four_legs() {
+    use haptic_foothold::sim::walk_world;
+    use haptic_foothold::wbc::LegCommand;
+    for name in ["quadruped.toml", "compact.toml"] {
+        let (file, model) = robot(name);
+        let settings = WalkSettings::default();
+        let s = settings.resolve(&model, &file.gait).unwrap();
+        let mut world = walk_world(&model, &settings, &s).unwrap();
+        let cone = FrictionCone::new(Vector3::z(), settings.terrain.start_mu, 0.0).unwrap();
+        let mut crawl =
+            HapticCrawl::new(&model, s.clone(), cone, Vector3::new(3.0, 0.0, 0.0)).unwrap();
+        let gap_ticks = (s.gait.max_sensor_gap_s / DT).ceil() as usize + 5;
+        let mut lost = 0usize;
+        let mut gap_done = false;
+        let (mut put_down, mut stopped) = (None, None);
+        while world.time() < 30.0 && stopped.is_none() {
+            if lost > 0 {
+                lost -= 1;
+                assert!(crawl.step(&lost_robot_state()).is_err());
+            } else {
+                let out = crawl.step(&world.sense()).unwrap();
+                for e in &out.events {
+                    match e {
+                        Event::PutDown { leg, .. } => put_down = Some(*leg),
+                        Event::Stopped(r) => stopped = Some((r.clone(), out.legs)),
+                        _ => {}
+                    }
+                }
+                if !gap_done && out.phase == PhaseKind::Touching {
+                    gap_done = true;
+                    lost = gap_ticks;
+                }
+            }
+            let tau = crawl.last_output().tau;
+            world.apply(&tau).unwrap();
+            world.step_control_period().unwrap();
+        }
+        assert!(gap_done, "{name}: no probe began");
+        let (reason, legs) = stopped.unwrap_or_else(|| panic!("{name}: no stop"));
+        assert!(
+            matches!(reason, StopReason::SensorGap { .. }),
+            "{name}: {reason:?}"
+        );
+        assert!(
+            put_down.is_some(),
+            "{name}: the probing foot was not put down"
+        );
+        assert!(
+            legs.iter().all(|l| matches!(l, LegCommand::Stance(_))),
+            "{name}: stopped with a leg in the air"
+        );
+        assert!(crawl.is_stopped());
+        // It stands: a second of holding, no fall.
+        let t_stop = world.time();
+        while world.time() < t_stop + 1.0 {
+            let out = crawl.step(&world.sense()).unwrap();
+            let tau = out.tau;
+            world.apply(&tau).unwrap();
+            world.step_control_period().unwrap();
+        }
+        assert!(!world.record().fell, "{name}: fell after the stop");
+        println!("{name}: stopped on four legs at {t_stop:.2} s after a gap of {gap_ticks} ticks");
+    }
 }

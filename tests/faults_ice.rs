@@ -131,8 +131,8 @@ fn more_ice_than_the_walking_line_has_is_refused() {
             ..
         })
     ));
-    // Faults not implemented are refused as unknown keys, not ignored.
-    let e = toml::from_str::<WalkSettings>("[faults]\npush_weight_fraction = 0.15\n");
+    // A key that is not a fault is refused, not ignored.
+    let e = toml::from_str::<WalkSettings>("[faults]\npush_fraction = 0.15\n");
     assert!(e.is_err());
     let ok = toml::from_str::<WalkSettings>("[faults]\nseed = 4\nice_tiles = 2\n").unwrap();
     assert_eq!(

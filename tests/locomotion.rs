@@ -47,13 +47,17 @@ static GLOBAL: Counting = Counting;
 
 const DT: f64 = 0.0025;
 
+/// The settings of the scripted runs. Their robot states never move: once a leg lifts,
+/// the three-legged stance cannot hold the trunk it believes unshifted and the stance's
+/// force margin runs out at once, so the abort on a lost margin is off here (it is tested
+/// in the simulator: `tests/faults_push.rs`).
 fn resolved(file: &RobotFile, model: &RobotModel, fixed: Option<f64>) -> ResolvedSettings {
-    LocomotionSettings {
+    let mut settings = LocomotionSettings {
         fixed_cone_mu: fixed,
         ..Default::default()
-    }
-    .resolve(model, &file.gait)
-    .unwrap()
+    };
+    settings.gait.abort_on_lost_margin = false;
+    settings.resolve(model, &file.gait).unwrap()
 }
 
 /// The torques that make the residual force estimate of `leg` read `f_W` (the ground
@@ -580,6 +584,8 @@ fn run_without_ground_lifted(
         ..Default::default()
     };
     settings.gait.max_detours = max_detours;
+    // Scripted states: see `resolved`.
+    settings.gait.abort_on_lost_margin = false;
     let s = settings.resolve(&model, &file.gait).unwrap();
     let cone = FrictionCone::new(Vector3::z(), 0.8, 0.0).unwrap();
     let mut crawl = HapticCrawl::new(&model, s.clone(), cone, Vector3::new(3.0, 0.0, 0.0)).unwrap();

@@ -43,8 +43,51 @@ use crate::wbc::{
     SwingCommand, TrunkTarget, VerticalForceLimits, WbcError, narrowed_mu,
 };
 
-/// Capacity of a tick's event queue (a tick emits at most four).
-pub const MAX_EVENTS_PER_TICK: usize = 8;
+/// Capacity of a tick's event queue (a tick emits a handful at most: a decision, a step
+/// done, a fault or two; a weak robot's first tick may add one actuator report per leg).
+pub const MAX_EVENTS_PER_TICK: usize = 16;
+
+/// The friction coefficient of the cone a put-down foot stands with
+/// ([`Event::PutDown`]): it stands on ground nobody explored, so its cone is narrow (0.1,
+/// wet ice: the lowest coefficient of the fault campaign's ground), and the controller
+/// gives it little more than a force along the normal it assumes.
+pub const PUT_DOWN_MU: f64 = 0.1;
+
+/// The stance's force margin has run out when the stance SOCP's least-squares forces miss
+/// the requested wrench ([`crate::wbc::StanceForces::wrench_residual`]), low-passed over
+/// [`MARGIN_FILTER_S`], by more than this fraction of the robot's weight (force part, N)
+/// or of its weight times its body height (moment part, N·m). Measured without pushes
+/// (three times the default sensor noise, 3 m walks: the crate's robot seed 2, the
+/// compact robot seed 0): the residual is exactly zero while four feet stand, single
+/// ticks reach 0.033 of the weight while a leg swings or touches, and the filtered
+/// residual stays below 0.0078 (0.0067 on the compact robot). A push of 0.15 of the
+/// weight on the compact robot's three-legged stance, which tipped it over, raised the
+/// filtered residual past 0.02 within 20 ms of its onset. 0.02 is 2.6 times the largest
+/// value without pushes.
+pub const MARGIN_RESIDUAL_FRACTION: f64 = 0.02;
+
+/// The time constant of the low-pass filter of the stance forces' residual, s (10 ticks
+/// at 400 Hz): a single noisy tick does not read as a lost margin.
+pub const MARGIN_FILTER_S: f64 = 0.025;
+
+/// The trunk is steady again after a put-down when it moves slower than this relative to
+/// its target, m/s, for the gait's `settle_s`. Measured: while a leg swings or probes the
+/// trunk moved at most 0.022 m/s (both robots, default field); a push of 0.15 of the
+/// weight moved it at 0.16–0.2 m/s.
+pub const STEADY_SPEED_MPS: f64 = 0.05;
+
+/// A joint's actuator fell short of its command when the robot state's `tau_applied`
+/// is below the layer's last command by more than this fraction of the model's torque
+/// limit ([`Fault::ActuatorLimited`]). The simulator reports the applied torques exactly
+/// (they are the command, clipped); 1 % leaves room for a robot whose drives report a
+/// current-based estimate. Only an applied torque of the command's sign counts: a state
+/// whose `tau_applied` is zero (a driver that reports no torques) shows no limit, so an
+/// actuator that gives nothing at all is not told apart from one that is not measured.
+pub const ACTUATOR_SHORTFALL_FRACTION: f64 = 0.01;
+
+/// Aborts of one step ([`Event::StepAborted`]) after which the walk stops
+/// ([`StopReason::StanceUnheld`]): the stance cannot hold the step, not a passing push.
+pub const MAX_ABORTS_PER_STEP: u32 = 3;
 
 /// Most fallback candidates kept per step (one per rejected attempt).
 const MAX_CANDIDATES: usize = 32;
@@ -159,6 +202,15 @@ pub enum StopReason {
     Error(LocomotionError),
     /// [`HapticCrawl::stop`] was called.
     Requested,
+    /// The stance could not hold `leg`'s step: its force margin ran out `aborts` times
+    /// in the step ([`MAX_ABORTS_PER_STEP`]), or the trunk did not become steady within
+    /// ten settling times of a put-down (`aborts` then counts the aborts so far).
+    StanceUnheld {
+        /// The leg.
+        leg: Leg,
+        /// The step's aborts.
+        aborts: u32,
+    },
     /// The robot state arrived `gap_s` after the last good one, longer than the gait's
     /// `max_sensor_gap_s` (`limit_s`): the layer stops (on the first good sample after the
     /// gap; meanwhile the caller holds the last command).
@@ -188,6 +240,11 @@ impl std::fmt::Display for StopReason {
             StopReason::Planner(e) => write!(f, "planner: {e}"),
             StopReason::Error(e) => write!(f, "error: {e}"),
             StopReason::Requested => write!(f, "stopped on request"),
+            StopReason::StanceUnheld { leg, aborts } => write!(
+                f,
+                "the stance could not hold the step of {} ({aborts} aborts)",
+                leg.short_name()
+            ),
             StopReason::SensorGap { gap_s, limit_s } => write!(
                 f,
                 "no good robot state for {:.1} ms (more than {:.1} ms)",
@@ -219,6 +276,30 @@ pub enum Fault {
         ticks: u32,
         /// Time between the last good sample and this one, s.
         gap_s: f64,
+    },
+    /// The stance's force margin ran out: the stance forces miss the requested wrench by
+    /// more than [`MARGIN_RESIDUAL_FRACTION`] (a push, a slope the three feet cannot
+    /// hold). A lifted leg is put down ([`Event::StepAborted`]).
+    StanceMarginLost {
+        /// The force the stance could not give, N.
+        residual_force_n: f64,
+        /// The moment it could not give, N·m.
+        residual_moment_nm: f64,
+    },
+    /// A joint's actuator gave less torque than commanded: the robot state's
+    /// `tau_applied` fell short of the layer's last command by more than
+    /// [`ACTUATOR_SHORTFALL_FRACTION`] of the model's limit. The controller now limits that
+    /// joint to what it gave, and the stance forces of the leg to what those limits hold.
+    ActuatorLimited {
+        /// The leg.
+        leg: Leg,
+        /// Its joints (base to foot) whose limit showed this tick.
+        joints: [bool; 3],
+        /// Its joints' limits as shown so far, N·m (infinite for a joint that has not
+        /// fallen short).
+        limit_nm: [f64; 3],
+        /// The model's limits, N·m.
+        model_limit_nm: [f64; 3],
     },
 }
 
@@ -268,7 +349,32 @@ pub enum Event {
         /// The slip threshold it was held to, m.
         threshold_m: f64,
     },
-    /// The walk stopped; the layer holds its command from now on.
+    /// A step was aborted: the stance's force margin ran out
+    /// ([`Fault::StanceMarginLost`]) while the leg was lifted, and it is put down where it
+    /// is. Once the trunk is steady the step starts again ([`Event::StepResumed`]).
+    StepAborted {
+        /// The leg.
+        leg: Leg,
+        /// The phase it was in.
+        phase: PhaseKind,
+    },
+    /// A put-down foot touched the ground and stands, with a cone along the normal the
+    /// exploration had found (world z before three touches) and [`PUT_DOWN_MU`].
+    PutDown {
+        /// The leg.
+        leg: Leg,
+        /// Its cone.
+        cone: FrictionCone,
+    },
+    /// An aborted step starts again (the trunk is steady): the leg lifts and its
+    /// exploration or landing begins anew.
+    StepResumed {
+        /// The leg.
+        leg: Leg,
+    },
+    /// The walk stopped; the layer holds its command from now on. A stop while a leg is
+    /// lifted first puts it down ([`Event::PutDown`]): the stop is reported once it
+    /// stands.
     Stopped(StopReason),
     /// A fault.
     Fault(Fault),
@@ -293,6 +399,10 @@ pub enum PhaseKind {
     Judging,
     /// The foot descends onto its foothold until contact.
     Landing,
+    /// A lifted foot is put down where it is (a step aborted, or a stop).
+    PuttingDown,
+    /// Standing on four feet after a put-down, until the trunk is steady.
+    Steadying,
     /// Stopped: the command is held.
     Stopped,
 }
@@ -403,6 +513,21 @@ enum Phase {
     /// tangential parts: a foot that moves along the surface under either load is not on
     /// the explored patch.
     Press(Press),
+    /// A lifted foot descends where it is until contact, then stands with `cone`; then
+    /// the step resumes (`resume`) or the walk stops (with the pending stop's reason).
+    PutDown {
+        t0: f64,
+        start: Vector3<f64>,
+        leg: Leg,
+        cone: FrictionCone,
+        resume: bool,
+    },
+    /// Four feet down after an aborted step: waiting for the trunk to be steady since
+    /// `since` (s).
+    Steady {
+        t0: f64,
+        since: Option<f64>,
+    },
     Stopped,
 }
 
@@ -647,6 +772,18 @@ pub struct HapticCrawl {
     was_saturated: bool,
     /// Robot states refused as invalid since the last good one.
     lost_samples: u32,
+    /// The reason of a stop that waits for a lifted foot to be put down.
+    pending_stop: Option<StopReason>,
+    /// Whether the stance's force margin was lost at the last tick (reported once).
+    margin_lost: bool,
+    /// The stance forces' residual, force (N) and moment (N·m), low-passed
+    /// ([`MARGIN_FILTER_S`]).
+    residual_ema: [f64; 2],
+    /// Per joint, the torque limit its actuator showed ([`Fault::ActuatorLimited`]), N·m
+    /// (infinite until one fell short).
+    actuator_limit_nm: [f64; 12],
+    /// Aborts of the step in progress.
+    aborts_in_step: u32,
     /// The lifted leg and the bounds of its vertical impedance force, computed when it
     /// lifted ([`ProbeDriver::swing_force_cap`]; `None` inside: no bound could be given).
     swing_cap: Option<(Leg, Option<VerticalForceLimits>)>,
@@ -712,6 +849,11 @@ impl HapticCrawl {
             last_slides: 0,
             was_saturated: false,
             lost_samples: 0,
+            pending_stop: None,
+            margin_lost: false,
+            residual_ema: [0.0; 2],
+            actuator_limit_nm: [f64::INFINITY; 12],
+            aborts_in_step: 0,
             swing_cap: None,
             roll_track: [None; 4],
             measured_roll: [None; 4],
@@ -789,6 +931,8 @@ impl HapticCrawl {
             },
             Phase::Judge { .. } => PhaseKind::Judging,
             Phase::Land { .. } | Phase::Press(_) => PhaseKind::Landing,
+            Phase::PutDown { .. } => PhaseKind::PuttingDown,
+            Phase::Steady { .. } => PhaseKind::Steadying,
             Phase::Stopped => PhaseKind::Stopped,
         }
     }
@@ -834,6 +978,7 @@ impl HapticCrawl {
         self.last_time_s = Some(state.time_s);
         self.output.events.clear();
         self.output.extra_solves = 0;
+        self.check_actuators(state);
         if self.lost_samples > 0 {
             self.push(Event::Fault(Fault::SensorDropout {
                 ticks: self.lost_samples,
@@ -856,7 +1001,13 @@ impl HapticCrawl {
                 Ok(false) => break,
                 Err(e) => {
                     self.push(Event::Fault(Fault::Internal(e.clone())));
-                    self.stop_with(StopReason::Error(e));
+                    if matches!(self.phase, Phase::PutDown { .. }) {
+                        // The put-down itself failed: stop where the legs are.
+                        let reason = self.pending_stop.take().unwrap_or(StopReason::Error(e));
+                        self.hard_stop(reason);
+                    } else {
+                        self.stop_with(StopReason::Error(e));
+                    }
                     break;
                 }
             }
@@ -884,6 +1035,9 @@ impl HapticCrawl {
             self.push(Event::Fault(Fault::SaturationBegan(saturated)));
         }
         self.was_saturated = any_sat;
+        if let Some(f) = &forces {
+            self.check_margin(f, gap_s);
+        }
         self.output.time_s = state.time_s;
         self.output.tau = tau;
         self.output.trunk = trunk;
@@ -914,7 +1068,32 @@ impl HapticCrawl {
         }
     }
 
+    /// Stops the walk on four legs: a lifted leg (one alone) is put down first and the
+    /// stop reported once it stands; otherwise at once ([`Self::hard_stop`]). A stop
+    /// asked while one waits for its put-down keeps the first reason.
     fn stop_with(&mut self, reason: StopReason) {
+        if self.pending_stop.is_some() {
+            return;
+        }
+        if let Phase::PutDown { resume, .. } = &mut self.phase {
+            *resume = false;
+            self.pending_stop = Some(reason);
+            return;
+        }
+        let mut lifted = Leg::ALL
+            .into_iter()
+            .filter(|l| matches!(self.legs[l.index()], LegCommand::Swing(_)));
+        match (lifted.next(), lifted.next(), self.last_time_s) {
+            (Some(leg), None, Some(t)) if !matches!(self.phase, Phase::Stopped) => {
+                self.pending_stop = Some(reason);
+                self.begin_put_down(leg, t, false);
+            }
+            _ => self.hard_stop(reason),
+        }
+    }
+
+    /// Stops at once: every lifted leg holds where it is.
+    fn hard_stop(&mut self, reason: StopReason) {
         for leg in Leg::ALL {
             if matches!(self.legs[leg.index()], LegCommand::Swing(_)) {
                 self.hold_leg(leg);
@@ -922,6 +1101,79 @@ impl HapticCrawl {
         }
         self.phase = Phase::Stopped;
         self.push(Event::Stopped(reason));
+    }
+
+    /// Puts `leg` down where it is: it descends from its foot's position until contact
+    /// and then stands with a cone along the exploration's normal (when the leg explored
+    /// and touched three times; world z otherwise) and [`PUT_DOWN_MU`].
+    fn begin_put_down(&mut self, leg: Leg, t: f64, resume: bool) {
+        let estimate = self.probe.explorer().estimate();
+        let normal = if self.probe.leg() == leg && estimate.touches >= 3 {
+            estimate.normal_W.into_inner()
+        } else {
+            Vector3::z()
+        };
+        // Both normals are unit: the cone cannot be refused.
+        let Ok(cone) = FrictionCone::new(normal, PUT_DOWN_MU, 0.0) else {
+            let reason = self.pending_stop.take().unwrap_or(StopReason::Requested);
+            return self.hard_stop(reason);
+        };
+        self.detector.reset();
+        self.landing_observer.set_leg(leg);
+        self.phase = Phase::PutDown {
+            t0: t,
+            start: *self.data.foot_position(leg),
+            leg,
+            cone,
+            resume,
+        };
+    }
+
+    /// Reports a lost force margin ([`Fault::StanceMarginLost`], once while it lasts) and
+    /// aborts a step whose leg is lifted: the leg is put down ([`Event::StepAborted`]).
+    fn check_margin(&mut self, forces: &StanceForces, dt_s: f64) {
+        let weight = self.model.total_mass() * crate::wbc::model::STANDARD_GRAVITY;
+        let r = forces.wrench_residual;
+        let a = -(-dt_s / MARGIN_FILTER_S).exp_m1();
+        let ema = &mut self.residual_ema;
+        ema[0] += a * (r.fixed_rows::<3>(0).norm() - ema[0]);
+        ema[1] += a * (r.fixed_rows::<3>(3).norm() - ema[1]);
+        let (rf, rm) = (ema[0], ema[1]);
+        let lost = rf > MARGIN_RESIDUAL_FRACTION * weight
+            || rm > MARGIN_RESIDUAL_FRACTION * weight * self.settings.gait.body_height_m;
+        if lost && !self.margin_lost {
+            self.push(Event::Fault(Fault::StanceMarginLost {
+                residual_force_n: rf,
+                residual_moment_nm: rm,
+            }));
+        }
+        self.margin_lost = lost;
+        if !lost || self.pending_stop.is_some() || !self.settings.gait.abort_on_lost_margin {
+            return;
+        }
+        let lifted = matches!(
+            self.phase,
+            Phase::Swing { .. }
+                | Phase::Probe
+                | Phase::Judge { .. }
+                | Phase::Land { .. }
+                | Phase::Press(_)
+        );
+        let (Some(step), Some(t)) = (self.step.as_ref(), self.last_time_s) else {
+            return;
+        };
+        let leg = step.current.leg;
+        if lifted && matches!(self.legs[leg.index()], LegCommand::Swing(_)) {
+            let phase = self.phase_kind();
+            self.push(Event::StepAborted { leg, phase });
+            self.aborts_in_step += 1;
+            if self.aborts_in_step >= MAX_ABORTS_PER_STEP {
+                let aborts = self.aborts_in_step;
+                self.stop_with(StopReason::StanceUnheld { leg, aborts });
+            } else {
+                self.begin_put_down(leg, t, true);
+            }
+        }
     }
 
     fn hold_leg(&mut self, leg: Leg) {
@@ -1493,6 +1745,78 @@ impl HapticCrawl {
                 self.phase = Phase::Press(press);
                 Ok(false)
             }
+            Phase::PutDown {
+                t0,
+                start,
+                leg,
+                cone,
+                resume,
+            } => {
+                let g = &self.settings.gait;
+                // Down at the swing's speed: a put-down races a fall.
+                let speed = g.swing_speed_mps;
+                let depth = speed * (t - t0);
+                let (p, v) = foot_motion(&self.data, leg, state);
+                self.landing_observer
+                    .update(&self.model, &self.data, state)?;
+                let f = swing_foot_force(
+                    self.settings.probe.force_estimate,
+                    &self.landing_observer,
+                    &self.model,
+                    &self.data,
+                    leg,
+                    state,
+                    &Vector3::z(),
+                );
+                let touched = self.detector.update(&p, &v, &f, &Vector3::z())?.is_some();
+                if touched || depth > g.max_landing_depth_m {
+                    if touched {
+                        self.legs[leg.index()] = LegCommand::Stance(cone);
+                        self.push(Event::PutDown { leg, cone });
+                    } else {
+                        // No ground within the landing depth: the foot holds where it is.
+                        self.hold_leg(leg);
+                    }
+                    if resume {
+                        self.phase = Phase::Steady { t0: t, since: None };
+                    } else {
+                        let reason = self.pending_stop.take().unwrap_or(StopReason::Requested);
+                        self.hard_stop(reason);
+                    }
+                    return Ok(false);
+                }
+                self.legs[leg.index()] = LegCommand::Swing(SwingCommand::impedance(
+                    start - Vector3::z() * depth,
+                    -Vector3::z() * speed,
+                    g.swing_stiffness_npm,
+                    g.swing_damping_nspm,
+                ));
+                Ok(false)
+            }
+            Phase::Steady { t0, since } => {
+                let trunk_v = self.trunk.map_or(Vector3::zeros(), |tr| tr.v_WB);
+                let steady = !self.margin_lost && (state.v_WB - trunk_v).norm() < STEADY_SPEED_MPS;
+                let since = if steady { since.or(Some(t)) } else { None };
+                let settle = self.settings.gait.settle_s;
+                match since {
+                    Some(s0) if t - s0 >= settle => {
+                        let current = self.current_step()?;
+                        self.push(Event::StepResumed { leg: current.leg });
+                        self.begin_attempt(&current, t)?;
+                        Ok(true)
+                    }
+                    _ if t - t0 > 10.0 * settle => {
+                        let leg = self.current_step()?.leg;
+                        let aborts = self.aborts_in_step;
+                        self.stop_with(StopReason::StanceUnheld { leg, aborts });
+                        Ok(false)
+                    }
+                    _ => {
+                        self.phase = Phase::Steady { t0, since };
+                        Ok(false)
+                    }
+                }
+            }
             Phase::Land {
                 t0,
                 start,
@@ -2056,7 +2380,50 @@ impl HapticCrawl {
             self.steps_without_progress += 1;
         }
         self.step = None;
+        self.aborts_in_step = 0;
         self.phase = Phase::Plan;
+    }
+
+    /// Compares the robot state's applied torques with the layer's last command: a joint
+    /// that gave less than commanded by more than [`ACTUATOR_SHORTFALL_FRACTION`] of the
+    /// model's limit has shown its actuator's limit. The controller is limited to it (and
+    /// the leg's stance force with it: [`Controller::limit_joint_torque`]), and the
+    /// limit reported ([`Fault::ActuatorLimited`]) the first time and whenever it shows
+    /// 5 % lower again.
+    fn check_actuators(&mut self, state: &RobotState) {
+        if !self.output.time_s.is_finite() {
+            return;
+        }
+        let model_lim = self.model.effort_limits();
+        for leg in Leg::ALL {
+            let mut joints = [false; 3];
+            for (k, shown) in joints.iter_mut().enumerate() {
+                let j = 3 * leg.index() + k;
+                let (cmd, got) = (self.output.tau[j], state.tau_applied[j]);
+                let short = cmd.abs() - got.abs();
+                // A zero reading is no reading (a driver that reports no torques, a
+                // state built at rest): only a torque of the command's sign counts.
+                if cmd * got <= 0.0 || short <= ACTUATOR_SHORTFALL_FRACTION * model_lim[j] {
+                    continue;
+                }
+                let limit_nm = got.abs();
+                if limit_nm < 0.95 * self.actuator_limit_nm[j]
+                    && self.controller.limit_joint_torque(j, limit_nm).is_ok()
+                {
+                    self.actuator_limit_nm[j] = limit_nm;
+                    *shown = true;
+                }
+            }
+            if joints.iter().any(|&s| s) {
+                let i = 3 * leg.index();
+                self.push(Event::Fault(Fault::ActuatorLimited {
+                    leg,
+                    joints,
+                    limit_nm: std::array::from_fn(|k| self.actuator_limit_nm[i + k]),
+                    model_limit_nm: std::array::from_fn(|k| model_lim[i + k]),
+                }));
+            }
+        }
     }
 }
 

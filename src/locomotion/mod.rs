@@ -24,8 +24,9 @@ pub mod robot_file;
 pub mod settings;
 
 pub use crawl::{
-    Event, Fault, FootholdDecision, FootholdRecord, HapticCrawl, MAX_EVENTS_PER_TICK, PhaseKind,
-    REACH_FRACTION, StanceRoll, StopReason, TickOutput,
+    ACTUATOR_SHORTFALL_FRACTION, Event, Fault, FootholdDecision, FootholdRecord, HapticCrawl,
+    MARGIN_FILTER_S, MARGIN_RESIDUAL_FRACTION, MAX_ABORTS_PER_STEP, MAX_EVENTS_PER_TICK,
+    PUT_DOWN_MU, PhaseKind, REACH_FRACTION, STEADY_SPEED_MPS, StanceRoll, StopReason, TickOutput,
 };
 pub use error::LocomotionError;
 pub use geometry::{RobotFacts, stance_size};

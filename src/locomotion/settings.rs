@@ -111,6 +111,13 @@ pub struct GaitSettings {
     /// met the same tile again and stance feet slid 25–27 mm while the robot turned on
     /// steep, slippery tiles.
     pub max_detours: u32,
+    /// Whether a step is aborted when the stance's force margin runs out while the leg
+    /// is lifted (a push, a slope the three feet cannot hold): the leg is put down where
+    /// it is and the step starts again once the trunk is steady
+    /// ([`crate::locomotion::Event::StepAborted`]; [`crate::locomotion::MARGIN_RESIDUAL_FRACTION`]).
+    /// Off, the lost margin is still reported ([`crate::locomotion::Fault::StanceMarginLost`]).
+    /// Default true.
+    pub abort_on_lost_margin: bool,
     /// Which landings are pressed before the foot stands: the landed foot pushes down
     /// (tilted into its cone) with up to a fifth of the weight while the other three
     /// feet stand, and a foot that moves along the surface under it is rejected
@@ -154,6 +161,7 @@ impl Default for GaitSettings {
             settle_s: 0.3,
             max_steps_without_progress: 12,
             max_detours: 0,
+            abort_on_lost_margin: true,
             landing_press: LandingPress::Explored,
         }
     }
@@ -248,6 +256,8 @@ pub struct ResolvedGait {
     pub max_steps_without_progress: u32,
     /// Detours in a row before the walk stops.
     pub max_detours: u32,
+    /// Whether a step is aborted when the stance's force margin runs out.
+    pub abort_on_lost_margin: bool,
     /// Which landings are pressed before the foot stands.
     pub landing_press: LandingPress,
     /// Largest landing offset from the foothold's plane, m.
@@ -535,6 +545,7 @@ impl LocomotionSettings {
             settle_s: g.settle_s,
             max_steps_without_progress: g.max_steps_without_progress,
             max_detours: g.max_detours,
+            abort_on_lost_margin: g.abort_on_lost_margin,
             landing_press: g.landing_press,
             max_landing_offset_m: g
                 .max_landing_offset_m

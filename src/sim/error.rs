@@ -27,6 +27,16 @@ pub enum SimError {
         /// The allowed range, in words.
         allowed: &'static str,
     },
+    /// A setting names something that does not exist (a leg, ...).
+    #[error("{what} = {name:?} is not known (allowed: {allowed})")]
+    UnknownName {
+        /// The setting.
+        what: &'static str,
+        /// The name given.
+        name: String,
+        /// The allowed names.
+        allowed: &'static str,
+    },
     /// parry could not build the convex shape of a terrain tile.
     #[error("terrain tile {tile} has a degenerate shape")]
     DegenerateTile {

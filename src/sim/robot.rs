@@ -267,6 +267,13 @@ impl SimRobot {
         &self.effort_limits
     }
 
+    /// Scales `leg`'s three torque limits by `factor` (a weak leg).
+    pub(crate) fn scale_leg_effort(&mut self, leg: Leg, factor: f64) {
+        for k in 0..3 {
+            self.effort_limits[3 * leg.index() + k] *= factor;
+        }
+    }
+
     /// Puts the robot at rest in a configuration (teleport: velocities zeroed).
     pub(crate) fn set_configuration(
         &mut self,

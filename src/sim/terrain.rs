@@ -468,6 +468,23 @@ impl Terrain {
         Ok(())
     }
 
+    /// Moves tile `id`'s surface by `dz_m` along world z (its ground truth; the collider
+    /// is the world's: [`crate::sim::SimWorld::shift_tile`]).
+    pub(crate) fn shift_tile(&mut self, id: TileId, dz_m: f64) -> Result<()> {
+        let tile = self
+            .tiles
+            .get_mut(id.0 as usize)
+            .ok_or(SimError::OutOfRange {
+                what: "tile id",
+                value: id.0 as f64,
+                allowed: "an index of Terrain::tiles",
+            })?;
+        let z = tile.center_height_m + dz_m;
+        in_range("tile center_height_m", z, -1e3, 1e3, "[-1e3, 1e3] m")?;
+        tile.center_height_m = z;
+        Ok(())
+    }
+
     /// The tile under world `(x, y)`, if any.
     pub fn tile_at(&self, x: f64, y: f64) -> Option<TileId> {
         if !(x.is_finite() && y.is_finite()) {

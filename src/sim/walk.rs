@@ -7,13 +7,15 @@
 //! [`crate::locomotion`].
 
 use nalgebra::Vector3;
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::error::{Result, SimError, in_range};
 use super::exploration::sim_explorer_settings;
-use super::faults::{FaultSettings, ICE_MU, choose_tiles, ice_tile_candidates, lost_robot_state};
+use super::faults::{
+    FaultSettings, ICE_MU, choose_tiles, fault_rng, ice_tile_candidates, lost_robot_state,
+};
 use super::observe::{SimObserver, TickView};
 use super::sensors::SensorNoiseSettings;
 use super::stand::StandingSettings;
@@ -248,6 +250,11 @@ pub struct WalkReport {
     pub sim_time_s: f64,
     /// Largest slip of a foot while it was a stance foot, m.
     pub max_stance_slip_m: f64,
+    /// The same, leaving out the slip that happened during a push
+    /// ([`FaultSettings::push_weight_fraction`]) and the 0.5 s after it: a foot's slip
+    /// counts from where it was when that window closed. Equal to
+    /// [`WalkReport::max_stance_slip_m`] without pushes.
+    pub max_stance_slip_outside_push_m: f64,
     /// Control ticks in which the controller held its last command.
     pub held_ticks: u64,
     /// Detours the walk made ([`crate::locomotion::Event::Detour`]).
@@ -292,6 +299,36 @@ pub enum WalkEventKind {
         /// Its length, ticks.
         ticks: u32,
     },
+    /// Fault: a push on the trunk began (at its centre of mass, horizontal).
+    Push {
+        /// The force, world, N.
+        force_W: [f64; 3],
+        /// How long it lasts, s.
+        duration_s: f64,
+        /// The layer's phase when it began.
+        phase: PhaseKind,
+    },
+    /// Fault: an explored tile sank after its exploration, before the foot landed on it.
+    TileSank {
+        /// The tile.
+        tile: TileId,
+        /// How far it dropped, m.
+        depth_m: f64,
+    },
+    /// Fault not applied: the explored tile was to sink, but another foot stood on it
+    /// (ground giving way under a stance foot is not this fault).
+    TileSinkSkipped {
+        /// The tile.
+        tile: TileId,
+        /// The foot standing on it.
+        standing: Leg,
+    },
+    /// Fault: the leg's actuators give only `factor` of their torque limits, from the
+    /// start (the model is not told).
+    WeakLeg {
+        /// The share of the torque limits.
+        factor: f64,
+    },
     /// Reaction: a foothold on a faulted tile was decided.
     FootholdOnFaultedTile {
         /// The tile.
@@ -311,6 +348,19 @@ pub enum WalkEventKind {
         /// The layer's fault.
         fault: String,
     },
+    /// Reaction: the layer aborted a step (the stance's force margin ran out while the
+    /// leg was lifted) and puts the leg down.
+    StepAborted {
+        /// The phase the step was in.
+        phase: PhaseKind,
+    },
+    /// Reaction: a put-down foot stands (after an abort, or before a stop).
+    PutDown {
+        /// Its contact point, world, m (ground truth).
+        position_W: [f64; 3],
+    },
+    /// Reaction: an aborted step started again.
+    StepResumed,
     /// Reaction: the layer began a detour.
     Detour {
         /// Its waypoint, world, m.
@@ -322,6 +372,10 @@ pub enum WalkEventKind {
         reason: String,
     },
 }
+
+/// How long after a push its slip is left out of
+/// [`WalkReport::max_stance_slip_outside_push_m`], s (the campaign bar).
+pub const PUSH_SLIP_WINDOW_S: f64 = 0.5;
 
 /// The wedge walk's world: the seeded field, the sensors and physics of `settings`, no
 /// trace, and the robot standing on the start area in its resolved pose.
@@ -428,6 +482,21 @@ pub struct WalkDriver {
     dropout: (f64, u32),
     /// Ticks left of the dropout in progress.
     dropout_left: u32,
+    /// The pushes' generator, and per tick the chance a push begins, its force (N) and
+    /// length (s).
+    push_rng: ChaCha8Rng,
+    push: (f64, f64, f64),
+    /// When the push in progress (or the last) ends, s.
+    push_end_s: f64,
+    /// Per stance leg, its sliding displacement when the last push window closed.
+    slip_base_W: [Option<Vector3<f64>>; 4],
+    /// The sinking tiles' generator, the chance and the depth (m).
+    sink_rng: ChaCha8Rng,
+    sink: (f64, f64),
+    /// The tiles that sank.
+    sunk: Vec<TileId>,
+    /// The layer's phase after the last tick.
+    prev_phase: PhaseKind,
     done: bool,
 }
 
@@ -481,6 +550,26 @@ impl WalkDriver {
                 });
             }
         }
+        if let Some(leg) = settings.faults.weak_leg()? {
+            let factor = settings.faults.weak_leg_factor;
+            world.scale_leg_torque_limits(leg, factor)?;
+            events.push(WalkEvent {
+                time_s: world.time(),
+                leg: Some(leg),
+                kind: WalkEventKind::WeakLeg { factor },
+            });
+        }
+        let f = &settings.faults;
+        let control_period_s = settings.physics.control_period_s;
+        let push = (
+            if f.push_weight_fraction > 0.0 {
+                -(-control_period_s / f.push_interval_s).exp_m1()
+            } else {
+                0.0
+            },
+            f.push_weight_fraction * model.total_mass() * crate::wbc::model::STANDARD_GRAVITY,
+            f.push_duration_s,
+        );
         let crawl = HapticCrawl::new(model, resolved, start_cone, goal)?;
         let x0 = world.sense().p_WB.x;
         Ok(Self {
@@ -494,17 +583,25 @@ impl WalkDriver {
                 distance_m: 0.0,
                 sim_time_s: 0.0,
                 max_stance_slip_m: 0.0,
+                max_stance_slip_outside_push_m: 0.0,
                 held_ticks: 0,
                 detours: 0,
                 footholds: Vec::new(),
                 events,
             },
             faulted,
-            fault_rng: {
-                let mut rng = ChaCha8Rng::seed_from_u64(settings.faults.seed);
-                rng.set_stream(1);
-                rng
-            },
+            fault_rng: fault_rng(settings.faults.seed, 1),
+            push_rng: fault_rng(settings.faults.seed, 2),
+            push,
+            push_end_s: f64::NEG_INFINITY,
+            slip_base_W: [None; 4],
+            sink_rng: fault_rng(settings.faults.seed, 3),
+            sink: (
+                settings.faults.sink_probability,
+                settings.faults.sink_depth_m,
+            ),
+            sunk: Vec::new(),
+            prev_phase: PhaseKind::Settling,
             dropout: (
                 settings.faults.sensor_dropout_probability,
                 settings.faults.sensor_dropout_ticks,
@@ -534,6 +631,37 @@ impl WalkDriver {
         &self.crawl
     }
 
+    /// The report so far (its footholds and events; the totals are filled in by
+    /// [`WalkDriver::finish`]).
+    pub fn report(&self) -> &WalkReport {
+        &self.report
+    }
+
+    /// Pushes the trunk (at its centre of mass) with `force_W` (world, N) for
+    /// `duration_s` from now, as a push of the faults does: logged in the report's events,
+    /// its slip and the 0.5 s after it left out of
+    /// [`WalkReport::max_stance_slip_outside_push_m`]. A push in progress is replaced.
+    ///
+    /// # Errors
+    /// [`SimError::NonFinite`] or [`SimError::OutOfRange`] for a non-finite force or a
+    /// duration outside `(0, 1e4]` s (nothing is pushed).
+    pub fn push_trunk(&mut self, force_W: &Vector3<f64>, duration_s: f64) -> Result<()> {
+        in_range("push duration", duration_s, 1e-9, 1e4, "(0, 1e4] s")?;
+        self.world.set_trunk_force(force_W)?;
+        let now = self.world.time();
+        self.push_end_s = now + duration_s;
+        self.report.events.push(WalkEvent {
+            time_s: now,
+            leg: None,
+            kind: WalkEventKind::Push {
+                force_W: [force_W.x, force_W.y, force_W.z],
+                duration_s,
+                phase: self.crawl.phase(),
+            },
+        });
+        Ok(())
+    }
+
     /// Whether the walk has ended (stopped, fell or timed out): [`WalkDriver::tick`] then
     /// does nothing.
     pub fn is_done(&self) -> bool {
@@ -556,8 +684,21 @@ impl WalkDriver {
             return Ok(false);
         }
         let world = &mut self.world;
-        let report = &mut self.report;
         let now = world.time();
+        // A push (a fault): a Poisson process of starts, none while one lasts.
+        if now >= self.push_end_s && *world.trunk_force() != Vector3::zeros() {
+            world.set_trunk_force(&Vector3::zeros())?;
+        }
+        let (p_push, force_n, duration_s) = self.push;
+        if p_push > 0.0 && now >= self.push_end_s && self.push_rng.random::<f64>() < p_push {
+            let angle = self
+                .push_rng
+                .random_range(-std::f64::consts::PI..std::f64::consts::PI);
+            let f = Vector3::new(angle.cos(), angle.sin(), 0.0) * force_n;
+            self.push_trunk(&f, duration_s)?;
+        }
+        let world = &mut self.world;
+        let report = &mut self.report;
         let mut state = world.sense();
         // A sensor dropout (a fault): the state is lost for its ticks.
         let (p, ticks) = self.dropout;
@@ -619,8 +760,34 @@ impl WalkDriver {
                         fault: format!("{fault:?}"),
                     },
                 }),
+                Event::StepAborted { leg, phase } => report.events.push(WalkEvent {
+                    time_s: now,
+                    leg: Some(*leg),
+                    kind: WalkEventKind::StepAborted { phase: *phase },
+                }),
+                Event::StepResumed { leg } => report.events.push(WalkEvent {
+                    time_s: now,
+                    leg: Some(*leg),
+                    kind: WalkEventKind::StepResumed,
+                }),
+                Event::PutDown { leg, .. } => {
+                    // A stance foot from now on: its slip counts from here (the probe's
+                    // slides before do not), on no foothold record.
+                    world.restart_contact_episode(*leg);
+                    self.slip_base_W[leg.index()] = None;
+                    self.standing_on[leg.index()] = None;
+                    let p = world.ground_truth().feet[leg.index()].p_W;
+                    report.events.push(WalkEvent {
+                        time_s: now,
+                        leg: Some(*leg),
+                        kind: WalkEventKind::PutDown {
+                            position_W: [p.x, p.y, p.z],
+                        },
+                    });
+                }
                 Event::StepDone { leg, .. } => {
                     world.restart_contact_episode(*leg);
+                    self.slip_base_W[leg.index()] = None;
                     self.standing_on[leg.index()] = report
                         .footholds
                         .iter()
@@ -651,6 +818,49 @@ impl WalkDriver {
         }
         let legs = out.legs;
         let commanded = out.forces.as_ref().map(|f| f.f_W);
+        // A tile that sinks (a fault): once the layer has judged an exploration good and
+        // the foot swings to land on it (judging -> swinging), before it lands. A tile
+        // sinks once at most.
+        let phase = self.crawl.phase();
+        let (p_sink, depth_m) = self.sink;
+        if p_sink > 0.0
+            && self.prev_phase == PhaseKind::Judging
+            && phase == PhaseKind::Swinging
+            && let Some(leg) = Leg::ALL
+                .into_iter()
+                .find(|l| matches!(legs[l.index()], LegCommand::Swing(_)))
+            && self.sink_rng.random::<f64>() < p_sink
+        {
+            let foot = world.ground_truth().feet[leg.index()].p_W;
+            if let Some(tile) = world
+                .terrain()
+                .tile_at(foot.x, foot.y)
+                .filter(|t| !self.sunk.contains(t))
+            {
+                let standing = Leg::ALL.into_iter().find(|&l| {
+                    let f = &world.ground_truth().feet[l.index()];
+                    l != leg
+                        && f.normal_force() > 1.0
+                        && world.terrain().tile_at(f.p_W.x, f.p_W.y) == Some(tile)
+                });
+                let kind = if let Some(standing) = standing {
+                    WalkEventKind::TileSinkSkipped { tile, standing }
+                } else {
+                    world.shift_tile(tile, -depth_m)?;
+                    self.sunk.push(tile);
+                    if !self.faulted.contains(&tile) {
+                        self.faulted.push(tile);
+                    }
+                    WalkEventKind::TileSank { tile, depth_m }
+                };
+                report.events.push(WalkEvent {
+                    time_s: now,
+                    leg: Some(leg),
+                    kind,
+                });
+            }
+        }
+        self.prev_phase = phase;
         world.step_control_period()?;
         if let Some(o) = observer {
             let crawl = &self.crawl;
@@ -676,10 +886,20 @@ impl WalkDriver {
             });
         }
         let record = world.record();
+        let in_push_window = world.time() < self.push_end_s + PUSH_SLIP_WINDOW_S;
         for leg in Leg::ALL {
             let i = leg.index();
             if matches!(legs[i], LegCommand::Stance(_)) {
                 report.max_stance_slip_m = report.max_stance_slip_m.max(record.slip_m[i]);
+                let sliding = record.sliding_W()[i];
+                if in_push_window {
+                    self.slip_base_W[i] = Some(sliding);
+                } else {
+                    let slip =
+                        self.slip_base_W[i].map_or(record.slip_m[i], |b| (sliding - b).norm());
+                    report.max_stance_slip_outside_push_m =
+                        report.max_stance_slip_outside_push_m.max(slip);
+                }
                 if let Some(f) = self.standing_on[i].and_then(|k| report.footholds.get_mut(k)) {
                     f.stance_slip_m = f.stance_slip_m.max(record.slip_m[i]);
                     let foot = &world.ground_truth().feet[i];
@@ -699,6 +919,7 @@ impl WalkDriver {
                 }
             } else {
                 self.standing_on[i] = None;
+                self.slip_base_W[i] = None;
             }
         }
         if record.fell {

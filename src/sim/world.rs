@@ -323,6 +323,12 @@ pub struct EvaluationRecord {
 }
 
 impl EvaluationRecord {
+    /// The current contact episode's tangential sliding displacement of each foot, world,
+    /// m: the vector whose length is [`EvaluationRecord::slip_m`] (zero without contact).
+    pub fn sliding_W(&self) -> &[Vector3<f64>; 4] {
+        &self.sliding_W
+    }
+
     fn new() -> Self {
         Self {
             trunk_height_range_m: [f64::INFINITY, f64::NEG_INFINITY],
@@ -381,6 +387,8 @@ pub struct SimWorld {
     noise: SensorNoise,
     /// Torques in effect (zero-order hold), N·m.
     tau: SVector<f64, 12>,
+    /// A force on the trunk at its centre of mass, world, N ([`SimWorld::set_trunk_force`]).
+    trunk_force_W: Vector3<f64>,
     steps: u64,
     ticks: u64,
     truth: GroundTruth,
@@ -436,6 +444,7 @@ impl SimWorld {
             robot,
             noise,
             tau: SVector::zeros(),
+            trunk_force_W: Vector3::zeros(),
             steps: 0,
             ticks: 0,
             truth: GroundTruth {
@@ -483,6 +492,74 @@ impl SimWorld {
             c.set_friction(mu);
         }
         Ok(())
+    }
+
+    /// Moves tile `tile` by `dz_m` along world z, in the ground truth and its rapier
+    /// collider (a fault of the world: a tile that sinks, [`crate::sim::faults`]). A
+    /// slope (one tile of infinite size) cannot move.
+    ///
+    /// # Errors
+    /// [`SimError::NonFinite`] or [`SimError::OutOfRange`] for a non-finite shift, an
+    /// unknown tile, a slope or a height outside `[-1e3, 1e3]` m; the world is then
+    /// unchanged.
+    pub fn shift_tile(&mut self, tile: TileId, dz_m: f64) -> Result<()> {
+        finite_all("tile shift", std::iter::once(&dz_m))?;
+        let handle =
+            self.terrain_colliders
+                .get(tile.0 as usize)
+                .copied()
+                .ok_or(SimError::OutOfRange {
+                    what: "tile id",
+                    value: tile.0 as f64,
+                    allowed: "an index of Terrain::tiles",
+                })?;
+        if matches!(self.terrain.settings(), TerrainSettings::Slope(_)) {
+            return Err(SimError::OutOfRange {
+                what: "tile id (a slope cannot move)",
+                value: tile.0 as f64,
+                allowed: "a tile of a field of tiles",
+            });
+        }
+        self.terrain.shift_tile(tile, dz_m)?;
+        if let Some(c) = self.physics.colliders.get_mut(handle) {
+            let p = c.translation() + to_glam(&Vector3::new(0.0, 0.0, dz_m));
+            c.set_translation(p);
+        }
+        // The contacts with the moved collider are found again before the next step.
+        self.physics.detect_collisions(&(), &());
+        Ok(())
+    }
+
+    /// Scales `leg`'s actuator torque limits (the URDF's `effort`) by `factor`: the
+    /// torques [`SimWorld::apply`] gives that leg are clipped to the smaller limits, and
+    /// the sensed `tau_applied` reports the clipped torques (a fault of the world: a weak
+    /// leg, [`crate::sim::faults`]; the model is not told).
+    ///
+    /// # Errors
+    /// [`SimError::NonFinite`] or [`SimError::OutOfRange`] for a factor outside `(0, 1]`;
+    /// the world is then unchanged.
+    pub fn scale_leg_torque_limits(&mut self, leg: Leg, factor: f64) -> Result<()> {
+        in_range("leg torque limit factor", factor, 1e-6, 1.0, "(0, 1]")?;
+        self.robot.scale_leg_effort(leg, factor);
+        Ok(())
+    }
+
+    /// Sets a force on the trunk at its centre of mass (world, N), applied in every
+    /// physics step until it is set again (zero: none). A push of a fault
+    /// ([`crate::sim::faults`]) or a test's.
+    ///
+    /// # Errors
+    /// [`SimError::NonFinite`] for a NaN or infinite force (the force in effect is then
+    /// kept).
+    pub fn set_trunk_force(&mut self, f_W: &Vector3<f64>) -> Result<()> {
+        finite_all("trunk force", f_W.iter())?;
+        self.trunk_force_W = *f_W;
+        Ok(())
+    }
+
+    /// The force on the trunk in effect ([`SimWorld::set_trunk_force`]), world, N.
+    pub fn trunk_force(&self) -> &Vector3<f64> {
+        &self.trunk_force_W
     }
 
     /// The rapier collider of a terrain tile (for tests).
@@ -657,6 +734,12 @@ impl SimWorld {
     fn step_rapier(&mut self) -> Result<()> {
         self.robot
             .apply_joint_torques(&self.tau, &mut self.physics.bodies);
+        if self.trunk_force_W != Vector3::zeros()
+            && let Some(rb) = self.physics.bodies.get_mut(self.robot.root)
+        {
+            // The root body's frame is at the base's centre of mass.
+            rb.add_force(to_glam(&self.trunk_force_W), true);
+        }
         self.physics.step();
         self.steps += 1;
         if !self.physics.quarantine().is_empty() {

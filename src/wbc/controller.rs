@@ -351,6 +351,8 @@ pub struct Controller {
     solver: StanceForceSolver,
     settings: ControllerSettings,
     tau_max: SVector<f64, 12>,
+    /// Per leg, whether a joint's limit was lowered ([`Controller::limit_joint_torque`]).
+    limited_legs: [bool; 4],
     last_good: Option<SVector<f64, 12>>,
     output: ControllerOutput,
     /// The state of the last [`Controller::prepare`], if any.
@@ -373,6 +375,7 @@ impl Controller {
             solver,
             settings,
             tau_max,
+            limited_legs: [false; 4],
             last_good: None,
             state: None,
             output: ControllerOutput {
@@ -415,6 +418,76 @@ impl Controller {
     /// Torque limits in use, N·m.
     pub fn torque_limits(&self) -> &SVector<f64, 12> {
         &self.tau_max
+    }
+
+    /// Lowers joint `joint`'s torque limit (index as the joint angles) to `limit_nm`
+    /// N·m, never raising it: an actuator that gave less than commanded (a weak or hot
+    /// motor; the model's `effort` is then too high). From the next command on, the
+    /// joint's torque is clipped to it and the stance foot of its leg is capped to the
+    /// normal force the lowered limits hold (each tick: the last solved force of the leg,
+    /// scaled until its torque from the force plus gravity meets the lowest margin of
+    /// its limited joints, times 0.95; [`StanceForceSolver::set_leg_max_normal_force`]).
+    ///
+    /// # Errors
+    /// [`WbcError::OutOfRange`] for a joint index above 11 or a negative limit,
+    /// [`WbcError::NonFinite`] for a NaN or infinite one; the limits are then unchanged.
+    pub fn limit_joint_torque(&mut self, joint: usize, limit_nm: f64) -> Result<()> {
+        if joint >= 12 {
+            return Err(WbcError::OutOfRange {
+                what: "joint index",
+                value: joint as f64,
+                allowed: "0..12",
+            });
+        }
+        crate::validate::in_range::<WbcError>(
+            "joint torque limit",
+            limit_nm,
+            0.0,
+            f64::MAX,
+            ">= 0 N·m",
+        )?;
+        if limit_nm < self.tau_max[joint] {
+            self.tau_max[joint] = limit_nm;
+            self.limited_legs[joint / 3] = true;
+        }
+        Ok(())
+    }
+
+    /// The normal-force cap of each stance leg with a lowered joint limit, from its force
+    /// of the last solve (see [`Controller::limit_joint_torque`]); `None` for the others.
+    fn leg_force_cap(&self, leg: Leg, p_WC: &Vector3<f64>, n: &Vector3<f64>) -> Option<f64> {
+        let i = leg.index();
+        if !self.limited_legs[i] {
+            return None;
+        }
+        let f = *self.output.forces.as_ref()?.force(leg);
+        let f_n = n.dot(&f);
+        if f_n <= 0.0 {
+            return None;
+        }
+        // The joint torques of the force alone: -J_Cᵀ f at the contact point.
+        let lever = p_WC - self.data.foot_position(leg);
+        let moment = lever.cross(&f);
+        let mut tau_f = -(self.data.foot_jacobian(leg).transpose() * f);
+        for k in 0..3 {
+            if let Some(X_WJ) = self.data.joint_pose(leg, k) {
+                let axis_W = X_WJ.rotation * self.model.leg(leg).joints[k].axis_J.into_inner();
+                tau_f[k] -= axis_W.dot(&moment);
+            }
+        }
+        let g = self.data.gravity_torques(leg);
+        let base = self.model.effort_limits() * self.settings.torque_limit_fraction;
+        let mut scale = f64::INFINITY;
+        for k in 0..3 {
+            let j = 3 * i + k;
+            if self.tau_max[j] >= base[j] || tau_f[k].abs() < 1e-9 {
+                continue;
+            }
+            // |s tau_f + g| <= L for s >= 0: s <= (L - sign(tau_f) g) / |tau_f|.
+            let s = (self.tau_max[j] - tau_f[k].signum() * g[k]) / tau_f[k].abs();
+            scale = scale.min(s.max(0.0));
+        }
+        scale.is_finite().then_some(0.95 * scale * f_n)
     }
 
     /// The momentum matrices of `leg` at this tick's joint angles.
@@ -647,6 +720,15 @@ impl Controller {
             }
         }
         let any_stance = contacts.iter().any(Option::is_some);
+        for leg in Leg::ALL {
+            if !self.limited_legs[leg.index()] {
+                continue;
+            }
+            let cap = contacts[leg.index()].and_then(|c: StanceContact| {
+                self.leg_force_cap(leg, &c.p_WF, &c.cone.normal().into_inner())
+            });
+            self.solver.set_leg_max_normal_force(leg, cap)?;
+        }
         let forces = if any_stance {
             let problem = StanceProblem {
                 contacts,

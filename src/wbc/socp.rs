@@ -555,6 +555,9 @@ struct TickValues {
     apex: [f64; 4],
     r: [Vector3<f64>; 4],
     stance: [bool; 4],
+    /// Per foot: the upper bound of its normal force, N (the settings' `max_normal_force_n`
+    /// or the leg's cap, [`StanceForceSolver::set_leg_max_normal_force`]).
+    hi: [f64; 4],
     /// The wrench the ground forces must produce, `w_des - w_ext`.
     w: Vector6<f64>,
     /// The point the unknowns are measured from (N, per foot): the unconstrained
@@ -582,6 +585,7 @@ impl TickValues {
             apex: [0.0; 4],
             r,
             stance: [true; 4],
+            hi: [1000.0; 4],
             w: Vector6::new(0.0, 0.0, 350.0, 0.0, 0.0, 0.0),
             f0: [Vector3::new(0.0, 0.0, 87.5); 4],
             modes: [Vector3::zeros(); 3],
@@ -693,9 +697,13 @@ impl TickValues {
 
     /// Whether every stance foot's normal force of `f0` lies inside its bounds.
     fn f0_within_bounds(&self, settings: &StanceForceSettings) -> bool {
-        (0..4)
-            .filter(|&i| self.stance[i])
-            .all(|i| bound_violation(settings, self.n[i].dot(&self.f0[i])) <= 0.0)
+        (0..4).filter(|&i| self.stance[i]).all(|i| {
+            bound_violation(
+                settings.min_normal_force_n,
+                self.hi[i],
+                self.n[i].dot(&self.f0[i]),
+            ) <= 0.0
+        })
     }
 
     /// Whether `f0` lies inside every stance foot's cone (or pyramid) and normal-force
@@ -707,7 +715,7 @@ impl TickValues {
                 return f == Vector3::zeros();
             }
             let f_n = self.n[i].dot(&f);
-            let bounds = f_n >= settings.min_normal_force_n && f_n <= settings.max_normal_force_n;
+            let bounds = f_n >= settings.min_normal_force_n && f_n <= self.hi[i];
             bounds
                 && self.inside_cone(settings, i, &f, self.apex[i])
                 && f.iter().all(|c| c.is_finite())
@@ -891,7 +899,8 @@ impl Qp {
                 return true;
             }
             let f = self.force(k, i, v);
-            let viol = bound_violation(settings, v.n[i].dot(&f)) / f.norm().max(1.0);
+            let viol = bound_violation(settings.min_normal_force_n, v.hi[i], v.n[i].dot(&f))
+                / f.norm().max(1.0);
             viol <= settings.max_violation_rel
         })
     }
@@ -1166,7 +1175,7 @@ fn fill_b(
         // The bound `n·f <= 0` would force zero too, but leaves the feasible set without
         // interior, which stalls the interior-point method.
         let (lo, hi) = if v.stance[i] {
-            (settings.min_normal_force_n, settings.max_normal_force_n)
+            (settings.min_normal_force_n, v.hi[i])
         } else {
             (0.0, SWING_MAX_NORMAL_FORCE_N)
         };
@@ -1301,6 +1310,8 @@ pub struct StanceForceSolver {
     /// for it), else the bounded variant is solved too.
     relaxed: Vec<Qp>,
     exact: Vec<Qp>,
+    /// Per leg, a cap of its normal force below the settings' bound, N (infinite: none).
+    leg_max_normal_force_n: [f64; 4],
 }
 
 impl StanceForceSolver {
@@ -1325,7 +1336,40 @@ impl StanceForceSolver {
             least_squares,
             relaxed,
             exact,
+            leg_max_normal_force_n: [f64::INFINITY; 4],
         })
+    }
+
+    /// Caps `leg`'s normal force at `max_n` N, below the settings' `max_normal_force_n`
+    /// (a leg that cannot give more: a weak actuator), from the next solve on; `None`
+    /// removes the cap. A cap below `min_normal_force_n` acts as that floor (a stance
+    /// foot always presses with it).
+    ///
+    /// # Errors
+    /// [`WbcError::NonFinite`] or [`WbcError::OutOfRange`] for a NaN, infinite or
+    /// negative cap; the cap in effect is then kept.
+    pub fn set_leg_max_normal_force(&mut self, leg: Leg, max_n: Option<f64>) -> Result<()> {
+        let cap = match max_n {
+            Some(n) => {
+                crate::validate::in_range::<WbcError>(
+                    "leg max normal force",
+                    n,
+                    0.0,
+                    f64::MAX,
+                    ">= 0 N",
+                )?;
+                n
+            }
+            None => f64::INFINITY,
+        };
+        self.leg_max_normal_force_n[leg.index()] = cap;
+        Ok(())
+    }
+
+    /// `leg`'s normal-force cap, N (`None`: only the settings' bound).
+    pub fn leg_max_normal_force(&self, leg: Leg) -> Option<f64> {
+        let cap = self.leg_max_normal_force_n[leg.index()];
+        cap.is_finite().then_some(cap)
     }
 
     /// The settings in use.
@@ -1357,6 +1401,7 @@ impl StanceForceSolver {
             apex: [0.0; 4],
             r: [Vector3::zeros(); 4],
             stance: [false; 4],
+            hi: [self.settings.max_normal_force_n; 4],
             w: problem.wrench_des,
             f0: [Vector3::zeros(); 4],
             modes: [Vector3::zeros(); 3],
@@ -1389,6 +1434,11 @@ impl StanceForceSolver {
                 );
                 v.r[i] = c.p_WF - problem.p_WCom;
                 v.stance[i] = true;
+                v.hi[i] = self
+                    .settings
+                    .max_normal_force_n
+                    .min(self.leg_max_normal_force_n[i])
+                    .max(self.settings.min_normal_force_n);
             }
         }
         if !v.stance.iter().any(|&s| s) {
@@ -1528,11 +1578,10 @@ pub(crate) fn solved(status: SolverStatus) -> Result<()> {
     }
 }
 
-/// How far a normal force `f_n` (N) lies outside the normal-force bounds, N (0 inside).
-fn bound_violation(settings: &StanceForceSettings, f_n: f64) -> f64 {
-    (settings.min_normal_force_n - f_n)
-        .max(f_n - settings.max_normal_force_n)
-        .max(0.0)
+/// How far a normal force `f_n` (N) lies outside the normal-force bounds `[lo, hi]`, N
+/// (0 inside).
+fn bound_violation(lo: f64, hi: f64, f_n: f64) -> f64 {
+    (lo - f_n).max(f_n - hi).max(0.0)
 }
 
 /// The forces of a solved problem: the status checked, each force polished into its cone
@@ -1557,7 +1606,7 @@ fn finish(
         if !f.iter().all(|c| c.is_finite()) {
             return Err(WbcError::SolverFailed { status });
         }
-        let (lo, hi) = (settings.min_normal_force_n, settings.max_normal_force_n);
+        let (lo, hi) = (settings.min_normal_force_n, v.hi[i]);
         let f_n = v.n[i].dot(&f);
         let f_t_W = f - v.n[i] * f_n;
         let f_t = f_t_W.norm();
@@ -1565,7 +1614,7 @@ fn finish(
         // With the apex moved by the force error's room (the inscribed pyramid's
         // moved set lies inside the round cone with the same apex).
         let f_a = f_n - v.apex[i];
-        let viol = (f_t - v.mu[i] * f_a).max(bound_violation(settings, f_n)) / scale;
+        let viol = (f_t - v.mu[i] * f_a).max(bound_violation(lo, hi, f_n)) / scale;
         violation = violation.max(viol);
         // Polish: the interior-point solution may sit outside its cone or bounds by
         // the solver's feasibility tolerance (~1e-7 relative). Project it back, so

@@ -1,0 +1,189 @@
+//! Pushes on the trunk (`[faults] push_weight_fraction`, `push_duration_s`,
+//! `push_interval_s`, and [`WalkDriver::push_trunk`]): while a leg probes, a push its
+//! three-legged stance cannot hold makes the stance's force margin run out; the layer
+//! aborts the probe, puts the foot down where it is, waits until the trunk is steady and
+//! probes again. The walk goes on, nothing falls, and no stance foot slips more than
+//! 1 mm outside the push and the 0.5 s after it (the campaign's bar).
+#![cfg(feature = "sim")]
+
+#[path = "common/mod.rs"]
+mod common;
+
+use common::robot;
+use haptic_foothold::locomotion::PhaseKind;
+use haptic_foothold::sim::{FaultSettings, SimError, WalkDriver, WalkEventKind, WalkSettings};
+use haptic_foothold::wbc::{Leg, LegCommand};
+use nalgebra::Vector3;
+
+/// Pushes the robot `name` toward its probing foot (the corner its stance lacks) with
+/// `fraction` of its weight for 0.3 s once the first probe touches (0.15: the campaign's
+/// push, lasting half as long again), and walks on until
+/// that leg has stepped after resuming.
+fn push_during_probe(name: &str, fraction: f64) {
+    let (file, model) = robot(name);
+    let settings = WalkSettings {
+        length_m: 1.0,
+        ..Default::default()
+    };
+    let mut d = WalkDriver::new(&model, &file.gait, &settings).unwrap();
+    let weight = model.total_mass() * 9.81;
+    let mut pushed: Option<(f64, Leg)> = None;
+    let mut stepped_after = false;
+    while !stepped_after && d.world().time() < 60.0 {
+        assert!(d.tick(&mut |_| {}, None).unwrap(), "{name}: the walk ended");
+        if pushed.is_none() && d.crawl().phase() == PhaseKind::Touching {
+            let out = d.crawl().last_output();
+            let leg = Leg::ALL
+                .into_iter()
+                .find(|l| matches!(out.legs[l.index()], LegCommand::Swing(_)))
+                .unwrap();
+            let foot = d.world().ground_truth().feet[leg.index()].p_W;
+            let com = d.world().ground_truth().state.p_WB;
+            let dir = Vector3::new(foot.x - com.x, foot.y - com.y, 0.0).normalize();
+            let t = d.world().time();
+            d.push_trunk(&(dir * fraction * weight), 0.3).unwrap();
+            pushed = Some((t, leg));
+        }
+        if let Some((t, leg)) = pushed {
+            stepped_after = d.world().time() > t + 1.0
+                && d.crawl().last_output().events.iter().any(|e| {
+                    matches!(e, haptic_foothold::locomotion::Event::StepDone { leg: l, .. } if *l == leg)
+                });
+        }
+    }
+    let (t_push, leg) = pushed.unwrap_or_else(|| panic!("{name}: no probe"));
+    let r = d.finish();
+    let at = |f: &dyn Fn(&WalkEventKind) -> bool| {
+        r.events
+            .iter()
+            .find(|e| e.leg == Some(leg) && f(&e.kind))
+            .map(|e| e.time_s)
+    };
+    let aborted = at(&|k| matches!(k, WalkEventKind::StepAborted { .. }))
+        .unwrap_or_else(|| panic!("{name}: no abort: {:?}", r.events));
+    let down = at(&|k| matches!(k, WalkEventKind::PutDown { .. })).unwrap();
+    let resumed = at(&|k| matches!(k, WalkEventKind::StepResumed)).unwrap();
+    println!(
+        "{name}: pushed at {t_push:.2} s, aborted {:.3} s later, put down {:.3} s later, resumed {:.2} s later; slip {:.3} mm ({:.3} mm outside the push)",
+        aborted - t_push,
+        down - t_push,
+        resumed - t_push,
+        1e3 * r.max_stance_slip_m,
+        1e3 * r.max_stance_slip_outside_push_m
+    );
+    assert!(
+        aborted >= t_push && aborted < t_push + 0.3,
+        "{name}: aborted at {aborted}"
+    );
+    assert!(
+        down > aborted && down < t_push + 0.6,
+        "{name}: put down at {down}"
+    );
+    assert!(
+        resumed > t_push + 0.3,
+        "{name}: resumed at {resumed}, during the push"
+    );
+    // The probe resumed: the leg explored again and stands on a foothold decided after it.
+    assert!(
+        r.footholds
+            .iter()
+            .any(|f| f.leg == leg && f.time_s > resumed && f.is_stance()),
+        "{name}: no foothold after resuming"
+    );
+    assert!(!r.fell, "{name}: fell");
+    assert!(
+        r.max_stance_slip_outside_push_m <= 1e-3,
+        "{name}: stance slip {} mm outside the push",
+        1e3 * r.max_stance_slip_outside_push_m
+    );
+}
+
+#[test]
+fn a_push_during_a_probe_aborts_it_and_the_probe_resumes_crate_robot() {
+    push_during_probe("quadruped.toml", 0.15);
+}
+
+#[test]
+fn a_push_during_a_probe_aborts_it_and_the_probe_resumes_compact_robot() {
+    push_during_probe("compact.toml", 0.15);
+}
+
+/// A walk with pushes drawn by the faults' seed: each push is logged with its force (the
+/// fraction of the weight, horizontal), and the same seed gives the same pushes.
+#[test]
+fn pushes_are_seeded_and_sized_and_bad_settings_are_refused() {
+    let (file, model) = robot("quadruped.toml");
+    let settings = WalkSettings {
+        length_m: 1.0,
+        faults: FaultSettings {
+            seed: 6,
+            push_weight_fraction: 0.1,
+            push_interval_s: 0.5,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let pushes = |s: &WalkSettings| {
+        let mut d = WalkDriver::new(&model, &file.gait, s).unwrap();
+        while d.world().time() < 4.0 {
+            d.tick(&mut |_| {}, None).unwrap();
+        }
+        d.finish()
+            .events
+            .into_iter()
+            .filter_map(|e| match e.kind {
+                WalkEventKind::Push {
+                    force_W,
+                    duration_s,
+                    ..
+                } => Some((e.time_s, force_W, duration_s)),
+                _ => None,
+            })
+            .collect::<Vec<_>>()
+    };
+    let a = pushes(&settings);
+    assert!(a.len() >= 2, "{a:?}");
+    let weight = model.total_mass() * 9.81;
+    for (_, f, duration) in &a {
+        assert!((Vector3::from(*f).norm() - 0.1 * weight).abs() < 1e-9 && f[2] == 0.0);
+        assert_eq!(*duration, 0.2);
+    }
+    for w in a.windows(2) {
+        assert!(
+            w[1].0 >= w[0].0 + 0.2,
+            "a push began while one lasted: {a:?}"
+        );
+    }
+    assert_eq!(a, pushes(&settings));
+    for bad in [
+        FaultSettings {
+            push_weight_fraction: -0.1,
+            ..Default::default()
+        },
+        FaultSettings {
+            push_weight_fraction: f64::NAN,
+            ..Default::default()
+        },
+        FaultSettings {
+            push_duration_s: 0.0,
+            ..Default::default()
+        },
+        FaultSettings {
+            push_interval_s: f64::INFINITY,
+            ..Default::default()
+        },
+    ] {
+        let s = WalkSettings {
+            faults: bad,
+            ..Default::default()
+        };
+        assert!(
+            matches!(
+                s.validate(),
+                Err(SimError::OutOfRange { .. } | SimError::NonFinite { .. })
+            ),
+            "{:?}",
+            s.faults
+        );
+    }
+}

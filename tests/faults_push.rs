@@ -11,7 +11,7 @@ mod common;
 
 use common::robot;
 use haptic_foothold::locomotion::PhaseKind;
-use haptic_foothold::sim::{FaultSettings, SimError, WalkDriver, WalkEventKind, WalkSettings};
+use haptic_foothold::sim::{FaultSettings, WalkDriver, WalkEventKind, WalkSettings};
 use haptic_foothold::wbc::{Leg, LegCommand};
 use nalgebra::Vector3;
 
@@ -155,7 +155,7 @@ fn pushes_are_seeded_and_sized_and_bad_settings_are_refused() {
         );
     }
     assert_eq!(a, pushes(&settings));
-    for bad in [
+    common::assert_faults_refused(vec![
         FaultSettings {
             push_weight_fraction: -0.1,
             ..Default::default()
@@ -172,18 +172,5 @@ fn pushes_are_seeded_and_sized_and_bad_settings_are_refused() {
             push_interval_s: f64::INFINITY,
             ..Default::default()
         },
-    ] {
-        let s = WalkSettings {
-            faults: bad,
-            ..Default::default()
-        };
-        assert!(
-            matches!(
-                s.validate(),
-                Err(SimError::OutOfRange { .. } | SimError::NonFinite { .. })
-            ),
-            "{:?}",
-            s.faults
-        );
-    }
+    ]);
 }

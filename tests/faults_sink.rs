@@ -9,7 +9,7 @@ mod common;
 
 use common::robot;
 use haptic_foothold::planning::RejectReason;
-use haptic_foothold::sim::{FaultSettings, SimError, WalkDriver, WalkEventKind, WalkSettings};
+use haptic_foothold::sim::{FaultSettings, WalkDriver, WalkEventKind, WalkSettings};
 
 fn sinking_walk(name: &str) {
     let (file, model) = robot(name);
@@ -113,7 +113,7 @@ fn a_sunk_tile_is_found_on_landing_and_explored_again_compact_robot() {
 
 #[test]
 fn bad_sink_settings_are_refused() {
-    for bad in [
+    common::assert_faults_refused(vec![
         FaultSettings {
             sink_probability: 1.5,
             ..Default::default()
@@ -130,18 +130,5 @@ fn bad_sink_settings_are_refused() {
             sink_depth_m: 2.0,
             ..Default::default()
         },
-    ] {
-        let s = WalkSettings {
-            faults: bad,
-            ..Default::default()
-        };
-        assert!(
-            matches!(
-                s.validate(),
-                Err(SimError::OutOfRange { .. } | SimError::NonFinite { .. })
-            ),
-            "{:?}",
-            s.faults
-        );
-    }
+    ]);
 }

@@ -1752,23 +1752,11 @@ impl HapticCrawl {
                 cone,
                 resume,
             } => {
+                let (_, touched) = self.detect_touch(leg, state)?;
                 let g = &self.settings.gait;
                 // Down at the swing's speed: a put-down races a fall.
                 let speed = g.swing_speed_mps;
                 let depth = speed * (t - t0);
-                let (p, v) = foot_motion(&self.data, leg, state);
-                self.landing_observer
-                    .update(&self.model, &self.data, state)?;
-                let f = swing_foot_force(
-                    self.settings.probe.force_estimate,
-                    &self.landing_observer,
-                    &self.model,
-                    &self.data,
-                    leg,
-                    state,
-                    &Vector3::z(),
-                );
-                let touched = self.detector.update(&p, &v, &f, &Vector3::z())?.is_some();
                 if touched || depth > g.max_landing_depth_m {
                     if touched {
                         self.legs[leg.index()] = LegCommand::Stance(cone);
@@ -1824,21 +1812,10 @@ impl HapticCrawl {
                 expected,
             } => {
                 let leg = self.current_step()?.leg;
+                let (p, touched) = self.detect_touch(leg, state)?;
                 let g = &self.settings.gait;
                 let depth = g.landing_speed_mps * (t - t0);
-                let (p, v) = foot_motion(&self.data, leg, state);
-                self.landing_observer
-                    .update(&self.model, &self.data, state)?;
-                let f = swing_foot_force(
-                    self.settings.probe.force_estimate,
-                    &self.landing_observer,
-                    &self.model,
-                    &self.data,
-                    leg,
-                    state,
-                    &Vector3::z(),
-                );
-                if self.detector.update(&p, &v, &f, &Vector3::z())?.is_some() {
+                if touched {
                     // The foot must have stopped on the foothold's plane: its centre where
                     // the explored patch puts it, within the gait's tolerance.
                     let n = purpose.cone().normal().into_inner();
@@ -1916,6 +1893,26 @@ impl HapticCrawl {
                 Ok(false)
             }
         }
+    }
+
+    /// One tick of the landing detector for `leg`'s descending foot: its centre (world,
+    /// m) and whether contact was detected (from the foot's motion and the force its
+    /// observer estimates; [`ContactDetector`]).
+    fn detect_touch(&mut self, leg: Leg, state: &RobotState) -> Result<(Vector3<f64>, bool)> {
+        let (p, v) = foot_motion(&self.data, leg, state);
+        self.landing_observer
+            .update(&self.model, &self.data, state)?;
+        let f = swing_foot_force(
+            self.settings.probe.force_estimate,
+            &self.landing_observer,
+            &self.model,
+            &self.data,
+            leg,
+            state,
+            &Vector3::z(),
+        );
+        let touched = self.detector.update(&p, &v, &f, &Vector3::z())?.is_some();
+        Ok((p, touched))
     }
 
     /// One poll of the plugin's pending judgement, counting the SOCPs it solved.

@@ -452,18 +452,22 @@ impl Terrain {
         self.tiles.get(id.0 as usize)
     }
 
-    /// Sets tile `id`'s friction coefficient (its ground truth; the collider is the
-    /// world's: [`crate::sim::SimWorld::set_tile_mu`]).
-    pub(crate) fn set_tile_mu(&mut self, id: TileId, mu: f64) -> Result<()> {
-        in_range("tile mu", mu, 0.0, 5.0, "[0, 5]")?;
-        let tile = self
-            .tiles
+    /// Tile `id`, mutable, or [`SimError::OutOfRange`] for an unknown tile.
+    fn tile_mut(&mut self, id: TileId) -> Result<&mut TileSpec> {
+        self.tiles
             .get_mut(id.0 as usize)
             .ok_or(SimError::OutOfRange {
                 what: "tile id",
                 value: id.0 as f64,
                 allowed: "an index of Terrain::tiles",
-            })?;
+            })
+    }
+
+    /// Sets tile `id`'s friction coefficient (its ground truth; the collider is the
+    /// world's: [`crate::sim::SimWorld::set_tile_mu`]).
+    pub(crate) fn set_tile_mu(&mut self, id: TileId, mu: f64) -> Result<()> {
+        in_range("tile mu", mu, 0.0, 5.0, "[0, 5]")?;
+        let tile = self.tile_mut(id)?;
         tile.mu = mu;
         Ok(())
     }
@@ -471,14 +475,7 @@ impl Terrain {
     /// Moves tile `id`'s surface by `dz_m` along world z (its ground truth; the collider
     /// is the world's: [`crate::sim::SimWorld::shift_tile`]).
     pub(crate) fn shift_tile(&mut self, id: TileId, dz_m: f64) -> Result<()> {
-        let tile = self
-            .tiles
-            .get_mut(id.0 as usize)
-            .ok_or(SimError::OutOfRange {
-                what: "tile id",
-                value: id.0 as f64,
-                allowed: "an index of Terrain::tiles",
-            })?;
+        let tile = self.tile_mut(id)?;
         let z = tile.center_height_m + dz_m;
         in_range("tile center_height_m", z, -1e3, 1e3, "[-1e3, 1e3] m")?;
         tile.center_height_m = z;

@@ -478,15 +478,7 @@ impl SimWorld {
     ///
     /// [`CoefficientCombineRule::Min`]: rapier3d_f64::prelude::CoefficientCombineRule::Min
     pub fn set_tile_mu(&mut self, tile: TileId, mu: f64) -> Result<()> {
-        let handle =
-            self.terrain_colliders
-                .get(tile.0 as usize)
-                .copied()
-                .ok_or(SimError::OutOfRange {
-                    what: "tile id",
-                    value: tile.0 as f64,
-                    allowed: "an index of Terrain::tiles",
-                })?;
+        let handle = self.tile_handle(tile)?;
         self.terrain.set_tile_mu(tile, mu)?;
         if let Some(c) = self.physics.colliders.get_mut(handle) {
             c.set_friction(mu);
@@ -504,15 +496,7 @@ impl SimWorld {
     /// unchanged.
     pub fn shift_tile(&mut self, tile: TileId, dz_m: f64) -> Result<()> {
         finite_all("tile shift", std::iter::once(&dz_m))?;
-        let handle =
-            self.terrain_colliders
-                .get(tile.0 as usize)
-                .copied()
-                .ok_or(SimError::OutOfRange {
-                    what: "tile id",
-                    value: tile.0 as f64,
-                    allowed: "an index of Terrain::tiles",
-                })?;
+        let handle = self.tile_handle(tile)?;
         if matches!(self.terrain.settings(), TerrainSettings::Slope(_)) {
             return Err(SimError::OutOfRange {
                 what: "tile id (a slope cannot move)",
@@ -560,6 +544,18 @@ impl SimWorld {
     /// The force on the trunk in effect ([`SimWorld::set_trunk_force`]), world, N.
     pub fn trunk_force(&self) -> &Vector3<f64> {
         &self.trunk_force_W
+    }
+
+    /// The collider of `tile`, or [`SimError::OutOfRange`] for an unknown tile.
+    fn tile_handle(&self, tile: TileId) -> Result<ColliderHandle> {
+        self.terrain_colliders
+            .get(tile.0 as usize)
+            .copied()
+            .ok_or(SimError::OutOfRange {
+                what: "tile id",
+                value: tile.0 as f64,
+                allowed: "an index of Terrain::tiles",
+            })
     }
 
     /// The rapier collider of a terrain tile (for tests).

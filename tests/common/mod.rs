@@ -368,3 +368,24 @@ pub fn robot(
     let model = file.model().unwrap();
     (file, model)
 }
+
+/// Asserts that a walk with each of `bad` as its `[faults]` is refused by validation with a
+/// range or finiteness error.
+#[cfg(feature = "sim")]
+pub fn assert_faults_refused(bad: Vec<haptic_foothold::sim::FaultSettings>) {
+    use haptic_foothold::sim::{SimError, WalkSettings};
+    for faults in bad {
+        let s = WalkSettings {
+            faults,
+            ..Default::default()
+        };
+        assert!(
+            matches!(
+                s.validate(),
+                Err(SimError::OutOfRange { .. } | SimError::NonFinite { .. })
+            ),
+            "{:?}",
+            s.faults
+        );
+    }
+}

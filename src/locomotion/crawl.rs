@@ -1754,8 +1754,12 @@ impl HapticCrawl {
             } => {
                 let (_, touched) = self.detect_touch(leg, state)?;
                 let g = &self.settings.gait;
-                // Down at the swing's speed: a put-down races a fall.
-                let speed = g.swing_speed_mps;
+                // A put-down races a fall: its target descends at three times the swing's
+                // speed (the impedance's force cap then sets the pace). Measured on the
+                // compact robot (push of 0.15 of the weight toward the swinging foot, 0.17 m
+                // above the ground): at the swing's speed the foot took 0.27 s to land and
+                // the robot, tipping meanwhile, fell.
+                let speed = 3.0 * g.swing_speed_mps;
                 let depth = speed * (t - t0);
                 if touched || depth > g.max_landing_depth_m {
                     if touched {

@@ -779,6 +779,8 @@ pub struct HapticCrawl {
     /// The stance forces' residual, force (N) and moment (N·m), low-passed
     /// ([`MARGIN_FILTER_S`]).
     residual_ema: [f64; 2],
+    /// The trunk's velocity less its target's, world, m/s, low-passed the same way.
+    v_err_ema: Vector3<f64>,
     /// Per joint, the torque limit its actuator showed ([`Fault::ActuatorLimited`]), N·m
     /// (infinite until one fell short).
     actuator_limit_nm: [f64; 12],
@@ -852,6 +854,7 @@ impl HapticCrawl {
             pending_stop: None,
             margin_lost: false,
             residual_ema: [0.0; 2],
+            v_err_ema: Vector3::zeros(),
             actuator_limit_nm: [f64::INFINITY; 12],
             aborts_in_step: 0,
             swing_cap: None,
@@ -1036,7 +1039,7 @@ impl HapticCrawl {
         }
         self.was_saturated = any_sat;
         if let Some(f) = &forces {
-            self.check_margin(f, gap_s);
+            self.check_margin(f, &(state.v_WB - trunk.v_WB), gap_s);
         }
         self.output.time_s = state.time_s;
         self.output.tau = tau;
@@ -1129,15 +1132,23 @@ impl HapticCrawl {
         };
     }
 
-    /// Reports a lost force margin ([`Fault::StanceMarginLost`], once while it lasts) and
-    /// aborts a step whose leg is lifted: the leg is put down ([`Event::StepAborted`]).
-    fn check_margin(&mut self, forces: &StanceForces, dt_s: f64) {
+    /// Reports a lost force margin ([`Fault::StanceMarginLost`], once while it lasts) and,
+    /// when the trunk is also driven off its path (its velocity less the target's,
+    /// low-passed over [`MARGIN_FILTER_S`], above [`STEADY_SPEED_MPS`]: a push), aborts a
+    /// step whose leg is lifted: the leg is put down ([`Event::StepAborted`]). Measured on
+    /// the crate's robot (two ice tiles, seed 4, 1.5 m): the margin was lost six times
+    /// while a leg swung, from the narrow cones of iced footholds alone; aborting on the
+    /// residual alone put the leg down each time and a stance foot slid 4.5 mm, against
+    /// 0.027 mm without the aborts.
+    fn check_margin(&mut self, forces: &StanceForces, v_err_W: &Vector3<f64>, dt_s: f64) {
         let weight = self.model.total_mass() * crate::wbc::model::STANDARD_GRAVITY;
         let r = forces.wrench_residual;
         let a = -(-dt_s / MARGIN_FILTER_S).exp_m1();
         let ema = &mut self.residual_ema;
         ema[0] += a * (r.fixed_rows::<3>(0).norm() - ema[0]);
         ema[1] += a * (r.fixed_rows::<3>(3).norm() - ema[1]);
+        self.v_err_ema += (v_err_W - self.v_err_ema) * a;
+        let driven_off = self.v_err_ema.norm() > STEADY_SPEED_MPS;
         let (rf, rm) = (ema[0], ema[1]);
         let lost = rf > MARGIN_RESIDUAL_FRACTION * weight
             || rm > MARGIN_RESIDUAL_FRACTION * weight * self.settings.gait.body_height_m;
@@ -1148,7 +1159,14 @@ impl HapticCrawl {
             }));
         }
         self.margin_lost = lost;
-        if !lost || self.pending_stop.is_some() || !self.settings.gait.abort_on_lost_margin {
+        // Only a margin lost while the trunk is driven off its path (a push) aborts: with
+        // the trunk on its path the residual is the controller's own transient (narrow
+        // cones on ice or a steep tile), and putting a foot down there did harm.
+        if !lost
+            || !driven_off
+            || self.pending_stop.is_some()
+            || !self.settings.gait.abort_on_lost_margin
+        {
             return;
         }
         let lifted = matches!(

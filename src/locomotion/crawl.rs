@@ -278,8 +278,9 @@ pub enum Fault {
         gap_s: f64,
     },
     /// The stance's force margin ran out: the stance forces miss the requested wrench by
-    /// more than [`MARGIN_RESIDUAL_FRACTION`] (a push, a slope the three feet cannot
-    /// hold). A lifted leg is put down ([`Event::StepAborted`]).
+    /// more than [`MARGIN_RESIDUAL_FRACTION`] (a push, cones too narrow for three feet).
+    /// When the trunk is driven off its path meanwhile (a push), a lifted leg is put down
+    /// ([`Event::StepAborted`]).
     StanceMarginLost {
         /// The force the stance could not give, N.
         residual_force_n: f64,
@@ -350,8 +351,8 @@ pub enum Event {
         threshold_m: f64,
     },
     /// A step was aborted: the stance's force margin ran out
-    /// ([`Fault::StanceMarginLost`]) while the leg was lifted, and it is put down where it
-    /// is. Once the trunk is steady the step starts again ([`Event::StepResumed`]).
+    /// ([`Fault::StanceMarginLost`]) while the leg was lifted and the trunk was driven off
+    /// its path faster than [`STEADY_SPEED_MPS`], and it is put down where it is. Once the trunk is steady the step starts again ([`Event::StepResumed`]).
     StepAborted {
         /// The leg.
         leg: Leg,

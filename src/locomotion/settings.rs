@@ -112,7 +112,7 @@ pub struct GaitSettings {
     /// steep, slippery tiles.
     pub max_detours: u32,
     /// Whether a step is aborted when the stance's force margin runs out while the leg
-    /// is lifted (a push, a slope the three feet cannot hold): the leg is put down where
+    /// is lifted and the trunk is driven off its path (a push): the leg is put down where
     /// it is and the step starts again once the trunk is steady
     /// ([`crate::locomotion::Event::StepAborted`]; [`crate::locomotion::MARGIN_RESIDUAL_FRACTION`]).
     /// Off, the lost margin is still reported ([`crate::locomotion::Fault::StanceMarginLost`]).

@@ -80,8 +80,8 @@ struct Row {
     faults_applied: usize,
     /// The layer's reactions, in words.
     reactions: String,
-    /// Stance footholds on a faulted tile with mu_est above 0.11 (ice: the bar is 0).
-    stance_on_faulted_above_0_11: usize,
+    /// Stance footholds on an iced tile with mu_est above 0.11 (the bar is 0).
+    stance_on_ice_above_0_11: usize,
     events: Vec<haptic_foothold::sim::WalkEvent>,
 }
 
@@ -180,12 +180,20 @@ fn one_walk(
     };
     let r = walk(&model, &robot.gait, &s, &mut |_| {})
         .map_err(|e| format!("{name} seed {seed}: {e}"))?;
+    let iced: Vec<_> = r
+        .events
+        .iter()
+        .filter_map(|e| match e.kind {
+            WalkEventKind::IceTile { tile, .. } => Some(tile),
+            _ => None,
+        })
+        .collect();
     let faulted_above = r
         .events
         .iter()
         .filter(|e| {
-            matches!(&e.kind, WalkEventKind::FootholdOnFaultedTile { decision, mu_est, .. }
-                if decision.is_stance() && *mu_est > 0.11)
+            matches!(&e.kind, WalkEventKind::FootholdOnFaultedTile { tile, decision, mu_est, .. }
+                if iced.contains(tile) && decision.is_stance() && *mu_est > 0.11)
         })
         .count();
     let applied = r
@@ -214,7 +222,7 @@ fn one_walk(
         max_stance_slip_outside_push_m: r.max_stance_slip_outside_push_m,
         faults_applied: applied,
         reactions: reactions(&r),
-        stance_on_faulted_above_0_11: faulted_above,
+        stance_on_ice_above_0_11: faulted_above,
         events: r.events,
     })
 }
@@ -239,7 +247,7 @@ fn markdown(robot: &str, length_m: f64, rows: &[Row]) -> String {
             r.reactions
         );
     }
-    t += "\nWorst per fault:\n\n| fault | falls | worst stance slip (mm) | worst outside pushes (mm) | stance footholds on faulted tiles with mu > 0.11 |\n|---|---|---|---|---|\n";
+    t += "\nWorst per fault:\n\n| fault | falls | worst stance slip (mm) | worst outside pushes (mm) | stance footholds on ice with mu > 0.11 |\n|---|---|---|---|---|\n";
     let mut names: Vec<&str> = Vec::new();
     for r in rows {
         if !names.contains(&r.fault.as_str()) {
@@ -262,7 +270,7 @@ fn markdown(robot: &str, length_m: f64, rows: &[Row]) -> String {
             1e3 * s,
             1e3 * o,
             of.iter()
-                .map(|r| r.stance_on_faulted_above_0_11)
+                .map(|r| r.stance_on_ice_above_0_11)
                 .sum::<usize>()
         );
     }

@@ -269,9 +269,7 @@ fn markdown(robot: &str, length_m: f64, rows: &[Row]) -> String {
             of.len(),
             1e3 * s,
             1e3 * o,
-            of.iter()
-                .map(|r| r.stance_on_ice_above_0_11)
-                .sum::<usize>()
+            of.iter().map(|r| r.stance_on_ice_above_0_11).sum::<usize>()
         );
     }
     t

@@ -1108,11 +1108,14 @@ impl HapticCrawl {
     }
 
     /// Puts `leg` down where it is: it descends from its foot's position until contact
-    /// and then stands with a cone along the exploration's normal (when the leg explored
-    /// and touched three times; world z otherwise) and [`PUT_DOWN_MU`].
+    /// and then stands with a cone along the exploration's normal (when the leg is
+    /// exploring here and has touched three times; world z otherwise) and [`PUT_DOWN_MU`].
     fn begin_put_down(&mut self, leg: Leg, t: f64, resume: bool) {
+        // Only the exploration in progress knows this ground: the explorer keeps the
+        // leg's last estimate after it, which is of another foothold.
+        let exploring = matches!(self.phase, Phase::Probe | Phase::Judge { .. });
         let estimate = self.probe.explorer().estimate();
-        let normal = if self.probe.leg() == leg && estimate.touches >= 3 {
+        let normal = if exploring && self.probe.leg() == leg && estimate.touches >= 3 {
             estimate.normal_W.into_inner()
         } else {
             Vector3::z()

@@ -10,17 +10,28 @@
 mod common;
 
 use common::robot;
-use haptic_foothold::locomotion::PhaseKind;
+use haptic_foothold::locomotion::{GaitOverrides, PhaseKind};
 use haptic_foothold::sim::{FaultSettings, WalkDriver, WalkEventKind, WalkSettings};
 use haptic_foothold::wbc::{Leg, LegCommand};
 use nalgebra::Vector3;
 
-/// Pushes the robot `name` toward its probing foot (the corner its stance lacks) with
-/// `fraction` of its weight for 0.3 s once the first probe touches (0.15: the campaign's
-/// push, lasting half as long again), and walks on until
-/// that leg has stepped after resuming.
-fn push_during_probe(name: &str, fraction: f64) {
-    let (file, model) = robot(name);
+/// When to push: once a probe touches, or at the top of a swing.
+#[derive(Clone, Copy)]
+enum When {
+    /// The first tick of the first probe's touching phase.
+    Probing,
+    /// The first tick of a swing with the foot at least this far (m) above the lowest
+    /// stance foot.
+    SwingAbove(f64),
+}
+
+/// Pushes the robot `name` (gait overridden by `gait`) toward its lifted foot (the corner
+/// its stance lacks) with `fraction` of its weight for 0.3 s at `when` (0.15: the
+/// campaign's push, lasting half as long again), and walks on until that leg has stepped
+/// after resuming.
+fn push_lifted(name: &str, fraction: f64, when: When, gait: impl Fn(&mut GaitOverrides)) {
+    let (mut file, model) = robot(name);
+    gait(&mut file.gait);
     let settings = WalkSettings {
         length_m: 1.0,
         ..Default::default()
@@ -31,13 +42,25 @@ fn push_during_probe(name: &str, fraction: f64) {
     let mut stepped_after = false;
     while !stepped_after && d.world().time() < 60.0 {
         assert!(d.tick(&mut |_| {}, None).unwrap(), "{name}: the walk ended");
-        if pushed.is_none() && d.crawl().phase() == PhaseKind::Touching {
-            let out = d.crawl().last_output();
-            let leg = Leg::ALL
-                .into_iter()
-                .find(|l| matches!(out.legs[l.index()], LegCommand::Swing(_)))
-                .unwrap();
-            let foot = d.world().ground_truth().feet[leg.index()].p_W;
+        let out = d.crawl().last_output();
+        let lifted = Leg::ALL
+            .into_iter()
+            .find(|l| matches!(out.legs[l.index()], LegCommand::Swing(_)));
+        let feet = d.world().ground_truth().feet;
+        let now = match (when, lifted) {
+            (When::Probing, Some(_)) => d.crawl().phase() == PhaseKind::Touching,
+            (When::SwingAbove(h), Some(leg)) => {
+                let low = Leg::ALL
+                    .into_iter()
+                    .filter(|l| *l != leg)
+                    .map(|l| feet[l.index()].p_W.z)
+                    .fold(f64::INFINITY, f64::min);
+                d.crawl().phase() == PhaseKind::Swinging && feet[leg.index()].p_W.z - low >= h
+            }
+            (_, None) => false,
+        };
+        if let (None, true, Some(leg)) = (pushed, now, lifted) {
+            let foot = feet[leg.index()].p_W;
             let com = d.world().ground_truth().state.p_WB;
             let dir = Vector3::new(foot.x - com.x, foot.y - com.y, 0.0).normalize();
             let t = d.world().time();
@@ -51,7 +74,7 @@ fn push_during_probe(name: &str, fraction: f64) {
                 });
         }
     }
-    let (t_push, leg) = pushed.unwrap_or_else(|| panic!("{name}: no probe"));
+    let (t_push, leg) = pushed.unwrap_or_else(|| panic!("{name}: no push"));
     let r = d.finish();
     let at = |f: &dyn Fn(&WalkEventKind) -> bool| {
         r.events
@@ -100,12 +123,36 @@ fn push_during_probe(name: &str, fraction: f64) {
 
 #[test]
 fn a_push_during_a_probe_aborts_it_and_the_probe_resumes_crate_robot() {
-    push_during_probe("quadruped.toml", 0.15);
+    push_lifted("quadruped.toml", 0.15, When::Probing, |_| {});
 }
 
 #[test]
 fn a_push_during_a_probe_aborts_it_and_the_probe_resumes_compact_robot() {
-    push_during_probe("compact.toml", 0.15);
+    push_lifted("compact.toml", 0.15, When::Probing, |_| {});
+}
+
+/// A push at the top of a high swing: the swing's search height is raised to 0.6 of the
+/// landing depth, and the foot is pushed toward from at least 0.5 of it up. The put-down
+/// follows the foot down to the ground, however far it lags its target. (In the campaign,
+/// compact robot, seed 0, a put-down from 0.17 m gave up with the foot 5 cm above the
+/// ground and the robot fell on three legs.)
+fn push_at_the_top_of_a_high_swing(name: &str) {
+    let (file, model) = robot(name);
+    let s = WalkSettings::default().resolve(&model, &file.gait).unwrap();
+    let search = 0.6 * s.gait.max_landing_depth_m;
+    push_lifted(name, 0.15, When::SwingAbove(0.5 * search), |g| {
+        g.search_height_m = Some(search)
+    });
+}
+
+#[test]
+fn a_push_at_the_top_of_a_high_swing_puts_the_foot_down_crate_robot() {
+    push_at_the_top_of_a_high_swing("quadruped.toml");
+}
+
+#[test]
+fn a_push_at_the_top_of_a_high_swing_puts_the_foot_down_compact_robot() {
+    push_at_the_top_of_a_high_swing("compact.toml");
 }
 
 /// A walk with pushes drawn by the faults' seed: each push is logged with its force (the

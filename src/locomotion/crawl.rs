@@ -1781,9 +1781,15 @@ impl HapticCrawl {
                 // compact robot (push of 0.15 of the weight toward the swinging foot, 0.17 m
                 // above the ground): at the swing's speed the foot took 0.27 s to land and
                 // the robot, tipping meanwhile, fell.
+                //
+                // The target stops at the landing's depth below the start, and the put-down
+                // gives up `settle_s` after it got there: the foot lags its target (by
+                // 0.12 m in that fall, when a limit on the target's depth alone gave up with
+                // the foot 5 cm above the ground, and the robot fell on three legs).
                 let speed = 3.0 * g.swing_speed_mps;
-                let depth = speed * (t - t0);
-                if touched || depth > g.max_landing_depth_m {
+                let depth = (speed * (t - t0)).min(g.max_landing_depth_m);
+                let given_up = t - t0 > g.max_landing_depth_m / speed + g.settle_s;
+                if touched || given_up {
                     if touched {
                         self.legs[leg.index()] = LegCommand::Stance(cone);
                         self.push(Event::PutDown { leg, cone });
@@ -1801,7 +1807,12 @@ impl HapticCrawl {
                 }
                 self.legs[leg.index()] = LegCommand::Swing(SwingCommand::impedance(
                     start - Vector3::z() * depth,
-                    -Vector3::z() * speed,
+                    -Vector3::z()
+                        * if depth < g.max_landing_depth_m {
+                            speed
+                        } else {
+                            0.0
+                        },
                     g.swing_stiffness_npm,
                     g.swing_damping_nspm,
                 ));

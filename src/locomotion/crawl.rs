@@ -1107,9 +1107,12 @@ impl HapticCrawl {
         self.push(Event::Stopped(reason));
     }
 
-    /// Puts `leg` down where it is: it descends from its foot's position until contact
-    /// and then stands with a cone along the exploration's normal (when the leg is
-    /// exploring here and has touched three times; world z otherwise) and [`PUT_DOWN_MU`].
+    /// Puts `leg` down where it is: its target descends from its foot's position at three
+    /// times the swing speed, to the gait's `max_landing_depth_m` below it at most, and
+    /// on contact the foot stands with a cone along the exploration's normal (when the
+    /// leg is exploring here and has touched three times; world z otherwise) and
+    /// [`PUT_DOWN_MU`]. With no contact `settle_s` after the target stopped, the foot
+    /// holds where it is.
     fn begin_put_down(&mut self, leg: Leg, t: f64, resume: bool) {
         // Only the exploration in progress knows this ground: the explorer keeps the
         // leg's last estimate after it, which is of another foothold.

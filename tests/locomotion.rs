@@ -565,8 +565,8 @@ fn a_landing_without_ground_tries_the_next_shift() {
 }
 
 /// Runs the fixed-cone crawl on scripted measurements in which no foothold has ground,
-/// until the walk stops or `ticks` pass; after a detour begins, a landing of the detouring
-/// leg finds ground (it goes back to where it stood). Returns the events in order.
+/// until the walk stops or `ticks` pass; after a detour begins or a leg gives up, a landing
+/// of that leg finds ground (it goes back to where it stood). Returns the events in order.
 fn run_without_ground(max_detours: u32, ticks: usize) -> (ResolvedSettings, Vec<Event>) {
     run_without_ground_lifted(max_detours, ticks, 0.0)
 }
@@ -609,6 +609,10 @@ fn run_without_ground_lifted(
         for e in &out.events {
             match e {
                 Event::Detour { leg, .. } => detouring = Some(*leg),
+                // A leg that gives up goes back to where it stood too.
+                Event::FootholdDecided(r) if r.decision == FootholdDecision::GivenUp => {
+                    detouring = Some(r.leg)
+                }
                 Event::StepDone { leg, .. } if Some(*leg) == detouring => detouring = None,
                 Event::Stopped(_) => stopped = true,
                 _ => {}
@@ -677,19 +681,30 @@ fn a_leg_without_a_foothold_goes_back_and_the_walk_detours_away_from_it() {
     );
 }
 
+/// A leg that gives up goes back onto the foothold it stood on, with its cone, before the
+/// walk stops: put down where it was, it would stand on the ground it just rejected.
 #[test]
-fn without_detours_a_leg_without_a_foothold_gives_up_and_stops() {
+fn without_detours_a_leg_without_a_foothold_gives_up_returns_and_stops() {
     let (_, events) = run_without_ground(0, 40_000);
     assert!(!events.iter().any(|e| matches!(e, Event::Detour { .. })));
-    assert!(events.iter().any(
-        |e| matches!(e, Event::FootholdDecided(r) if r.decision == FootholdDecision::GivenUp)
-    ));
-    assert!(
-        events.iter().any(|e| matches!(
+    let at = |f: &dyn Fn(&Event) -> bool| events.iter().position(f);
+    let given_up =
+        at(&|e| matches!(e, Event::FootholdDecided(r) if r.decision == FootholdDecision::GivenUp))
+            .expect("no give-up");
+    let returned =
+        at(&|e| matches!(e, Event::FootholdDecided(r) if r.decision == FootholdDecision::Returned))
+            .expect("no return to the old foothold");
+    let stopped = at(&|e| {
+        matches!(
             e,
             Event::Stopped(haptic_foothold::locomotion::StopReason::NoFoothold { .. })
-        )),
-        "{events:?}"
+        )
+    })
+    .unwrap_or_else(|| panic!("{events:?}"));
+    assert!(given_up < returned && returned < stopped, "{events:?}");
+    assert!(
+        !events.iter().any(|e| matches!(e, Event::PutDown { .. })),
+        "put down instead of returned: {events:?}"
     );
 }
 

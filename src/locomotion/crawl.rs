@@ -485,6 +485,8 @@ enum Phase {
     Plan,
     ComShift {
         t0: f64,
+        /// The shift's duration, s ([`HapticCrawl::com_shift_duration`]).
+        duration: f64,
         start: Vector3<f64>,
         goal: Vector3<f64>,
         r0: UnitQuaternion<f64>,
@@ -775,6 +777,9 @@ pub struct HapticCrawl {
     lost_samples: u32,
     /// The reason of a stop that waits for a lifted foot to be put down.
     pending_stop: Option<StopReason>,
+    /// The reason of a stop that waits for a lifted foot to be back on the foothold it
+    /// stood on before its step (a step given up: [`StopReason::NoFoothold`]).
+    stop_after_return: Option<StopReason>,
     /// Whether the stance's force margin was lost at the last tick (reported once).
     margin_lost: bool,
     /// The stance forces' residual, force (N) and moment (N·m), low-passed
@@ -853,6 +858,7 @@ impl HapticCrawl {
             was_saturated: false,
             lost_samples: 0,
             pending_stop: None,
+            stop_after_return: None,
             margin_lost: false,
             residual_ema: [0.0; 2],
             v_err_ema: Vector3::zeros(),
@@ -1079,6 +1085,8 @@ impl HapticCrawl {
         if self.pending_stop.is_some() {
             return;
         }
+        // A stop while the foot returns to stop: put down where it is, the first reason.
+        let reason = self.stop_after_return.take().unwrap_or(reason);
         if let Phase::PutDown { resume, .. } = &mut self.phase {
             *resume = false;
             self.pending_stop = Some(reason);
@@ -1191,6 +1199,10 @@ impl HapticCrawl {
         if lifted && matches!(self.legs[leg.index()], LegCommand::Swing(_)) {
             let phase = self.phase_kind();
             self.push(Event::StepAborted { leg, phase });
+            if let Some(reason) = self.stop_after_return.take() {
+                // The walk was stopping: the foot is put down here and the stop made.
+                return self.stop_with(reason);
+            }
             self.aborts_in_step += 1;
             if self.aborts_in_step >= MAX_ABORTS_PER_STEP {
                 let aborts = self.aborts_in_step;
@@ -1532,6 +1544,34 @@ impl HapticCrawl {
         stand + (back - n * n.dot(&back))
     }
 
+    /// The duration of a centre-of-mass shift of `distance_m` (horizontal, m), s: the
+    /// gait's `com_shift_s`, or longer where the shift's peak acceleration (a smoothstep's,
+    /// `6 d / T²`) would ask the stance for more horizontal force than the whole weight
+    /// on its weakest cone could give: `T = sqrt(6 d / (g mu_min))`, `mu_min` the smallest
+    /// shrunk coefficient of the stance legs' cones (zero for a cone too uncertain to
+    /// shrink). At most ten times `com_shift_s`. Measured on the crate's robot (two ice
+    /// tiles, seed 9, 1.2 m): a 0.31 m shift in 0.6 s (5.2 m/s² at its start) with RF on
+    /// an iced tile (mu estimate 0.083) left the stance 0.11 of the weight short, and the
+    /// front foot that had just landed, held at its 1 N floor, was dragged 25 mm.
+    fn com_shift_duration(&self, distance_m: f64) -> f64 {
+        let base = self.settings.gait.com_shift_s;
+        let mu_min = self
+            .legs
+            .iter()
+            .filter_map(|l| match l {
+                LegCommand::Stance(cone) => Some(cone.shrunk_mu().unwrap_or(0.0)),
+                LegCommand::Swing(_) => None,
+            })
+            .fold(f64::INFINITY, f64::min);
+        let a_max = crate::wbc::model::STANDARD_GRAVITY * mu_min;
+        let needed = if a_max > 0.0 {
+            (6.0 * distance_m / a_max).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        needed.clamp(base, 10.0 * base)
+    }
+
     /// Advances the phase machine; true when another transition should run this tick.
     fn advance(&mut self, state: &RobotState) -> Result<bool> {
         let t = state.time_s;
@@ -1551,12 +1591,12 @@ impl HapticCrawl {
             Phase::Plan => self.plan(state),
             Phase::ComShift {
                 t0,
+                duration,
                 start,
                 goal,
                 r0,
                 r1,
             } => {
-                let duration = self.settings.gait.com_shift_s;
                 let u = ((t - t0) / duration).clamp(0.0, 1.0);
                 let h = u * u * (3.0 - 2.0 * u);
                 // The smoothstep's rate and acceleration, 1/s and 1/s² (zero once done).
@@ -2060,8 +2100,10 @@ impl HapticCrawl {
         let height = (centre.z + self.settings.gait.body_height_m)
             .min(self.reachable_height(&goal_xy, &r1, &feet));
         let goal = Vector3::new(goal_xy.x, goal_xy.y, height);
+        let duration = self.com_shift_duration((goal - trunk.p_WB).xy().norm());
         self.phase = Phase::ComShift {
             t0: state.time_s,
+            duration,
             start: trunk.p_WB,
             goal,
             r0: trunk.R_WB,
@@ -2190,10 +2232,27 @@ impl HapticCrawl {
                     estimate: None,
                     time_s: t,
                 });
-                self.stop_with(StopReason::NoFoothold {
+                let reason = StopReason::NoFoothold {
                     leg: step.leg,
                     shifts: attempt.saturating_sub(1),
-                });
+                };
+                // The foot goes back onto the foothold it stood on, then the walk stops:
+                // put down where it is, it would stand on the ground just rejected
+                // (measured: all five faults at once, crate's robot, seed 9: put down
+                // on an iced tile inclined 0.26 rad, the foot slid 302 mm).
+                if let Some((p, cone)) = origin {
+                    self.stop_after_return = Some(reason);
+                    let above = p + Vector3::z() * self.settings.gait.search_height_m;
+                    let clearance = self.settings.gait.swing_clearance_m;
+                    return self.swing_to(
+                        step.leg,
+                        above,
+                        clearance,
+                        t,
+                        AfterSwing::Land(Landing::Returned(cone), Some(p)),
+                    );
+                }
+                self.stop_with(reason);
                 Ok(())
             }
         }
@@ -2419,6 +2478,9 @@ impl HapticCrawl {
         self.step = None;
         self.aborts_in_step = 0;
         self.phase = Phase::Plan;
+        if let Some(reason) = self.stop_after_return.take() {
+            self.hard_stop(reason);
+        }
     }
 
     /// Compares the robot state's applied torques with the layer's last command: a joint

@@ -88,7 +88,9 @@ pub struct GaitSettings {
     /// stance cannot be trusted to be where it was.
     pub max_sensor_gap_s: Option<f64>,
     /// Time to move the centre of mass before a lift, s: a smoothstep of the trunk target
-    /// whose velocity and acceleration (times the mass) are fed forward. Default 0.6.
+    /// whose velocity and acceleration (times the mass) are fed forward. Default 0.6. The
+    /// shortest: a longer shift, or one over a slippery stance, takes as long as its peak
+    /// acceleration needs to stay within the weakest stance cone (at most ten times this).
     pub com_shift_s: f64,
     /// Mean speed of a swing, m/s. Default 0.6.
     pub swing_speed_mps: f64,
@@ -244,7 +246,7 @@ pub struct ResolvedGait {
     pub swing_damping_nspm: f64,
     /// The longest gap between good robot states ridden out, s.
     pub max_sensor_gap_s: f64,
-    /// COM shift time, s.
+    /// Shortest COM shift time, s ([`GaitSettings::com_shift_s`]).
     pub com_shift_s: f64,
     /// Swing speed, m/s.
     pub swing_speed_mps: f64,

@@ -2212,15 +2212,7 @@ impl HapticCrawl {
                 if let Some((p, cone)) = origin
                     && self.start_detour(step.leg)
                 {
-                    let above = p + Vector3::z() * self.settings.gait.search_height_m;
-                    let clearance = self.settings.gait.swing_clearance_m;
-                    return self.swing_to(
-                        step.leg,
-                        above,
-                        clearance,
-                        t,
-                        AfterSwing::Land(Landing::Returned(cone), Some(p)),
-                    );
+                    return self.return_to(step.leg, p, cone, t);
                 }
                 let p = *self.data.foot_position(step.leg);
                 self.record(FootholdRecord {
@@ -2237,25 +2229,29 @@ impl HapticCrawl {
                     shifts: attempt.saturating_sub(1),
                 };
                 // The foot goes back onto the foothold it stood on, then the walk stops:
-                // put down where it is, it would stand on the ground just rejected
-                // (measured: all five faults at once, crate's robot, seed 9: put down
-                // on an iced tile inclined 0.26 rad, the foot slid 302 mm).
+                // put down where it is, it would stand on the ground it just rejected.
                 if let Some((p, cone)) = origin {
                     self.stop_after_return = Some(reason);
-                    let above = p + Vector3::z() * self.settings.gait.search_height_m;
-                    let clearance = self.settings.gait.swing_clearance_m;
-                    return self.swing_to(
-                        step.leg,
-                        above,
-                        clearance,
-                        t,
-                        AfterSwing::Land(Landing::Returned(cone), Some(p)),
-                    );
+                    return self.return_to(step.leg, p, cone, t);
                 }
                 self.stop_with(reason);
                 Ok(())
             }
         }
+    }
+
+    /// Swings `leg` back onto the foothold it stood on before its step (`p`, world, m,
+    /// with its `cone`), landed as [`Landing::Returned`].
+    fn return_to(&mut self, leg: Leg, p: Vector3<f64>, cone: FrictionCone, t: f64) -> Result<()> {
+        let above = p + Vector3::z() * self.settings.gait.search_height_m;
+        let clearance = self.settings.gait.swing_clearance_m;
+        self.swing_to(
+            leg,
+            above,
+            clearance,
+            t,
+            AfterSwing::Land(Landing::Returned(cone), Some(p)),
+        )
     }
 
     /// The `k`-th nearest (0 first) foothold explored and accepted before, by any leg,

@@ -132,7 +132,8 @@ fn a_push_during_a_probe_aborts_it_and_the_probe_resumes_compact_robot() {
 }
 
 /// A push at the top of a high swing: the swing's search height is raised to 0.6 of the
-/// landing depth, and the foot is pushed toward from at least 0.5 of it up. The put-down
+/// landing depth, and the push, toward the lifted foot, comes once that foot is at least
+/// half the search height above the lowest stance foot. The put-down
 /// follows the foot down to the ground, however far it lags its target. (In the campaign,
 /// compact robot, seed 0, a put-down from 0.17 m gave up with the foot 5 cm above the
 /// ground and the robot fell on three legs.)

@@ -1830,6 +1830,7 @@ impl HapticCrawl {
                 // 0.12 m in that fall, when a limit on the target's depth alone gave up with
                 // the foot 5 cm above the ground, and the robot fell on three legs).
                 let speed = 3.0 * g.swing_speed_mps;
+                let descending = speed * (t - t0) < g.max_landing_depth_m;
                 let depth = (speed * (t - t0)).min(g.max_landing_depth_m);
                 let given_up = t - t0 > g.max_landing_depth_m / speed + g.settle_s;
                 if touched || given_up {
@@ -1850,12 +1851,7 @@ impl HapticCrawl {
                 }
                 self.legs[leg.index()] = LegCommand::Swing(SwingCommand::impedance(
                     start - Vector3::z() * depth,
-                    -Vector3::z()
-                        * if depth < g.max_landing_depth_m {
-                            speed
-                        } else {
-                            0.0
-                        },
+                    -Vector3::z() * if descending { speed } else { 0.0 },
                     g.swing_stiffness_npm,
                     g.swing_damping_nspm,
                 ));

@@ -139,6 +139,7 @@ fn reactions(r: &WalkReport) -> String {
             WalkEventKind::LayerFault { fault } => add(reason_name(fault)),
             WalkEventKind::StepAborted { .. } => add("aborted".into()),
             WalkEventKind::PutDown { .. } => add("put down".into()),
+            WalkEventKind::PutDownSlid { .. } => add("put-down slid".into()),
             WalkEventKind::StepResumed => add("resumed".into()),
             WalkEventKind::Detour { .. } => add("detour".into()),
             _ => {}

@@ -388,6 +388,24 @@ fn summary(r: &WalkReport, wall_s: f64) {
                 "reaction {:7.2} s: {leg} put down at ({:.2}, {:.2}, {:.2})",
                 e.time_s, position_W[0], position_W[1], position_W[2]
             ),
+            WalkEventKind::PutDownSlid {
+                displacement_m,
+                normal_W,
+            } => match normal_W {
+                None => println!(
+                    "reaction {:7.2} s: {leg} put-down foot slid {:.1} mm, held in place",
+                    e.time_s,
+                    1e3 * displacement_m
+                ),
+                Some(n) => println!(
+                    "reaction {:7.2} s: {leg} put-down foot slid {:.1} mm, stands on with normal ({:.3}, {:.3}, {:.3})",
+                    e.time_s,
+                    1e3 * displacement_m,
+                    n[0],
+                    n[1],
+                    n[2]
+                ),
+            },
             WalkEventKind::StepResumed => {
                 println!("reaction {:7.2} s: {leg} step resumed", e.time_s)
             }

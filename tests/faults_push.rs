@@ -10,8 +10,11 @@
 mod common;
 
 use common::robot;
-use haptic_foothold::locomotion::{GaitOverrides, PhaseKind};
-use haptic_foothold::sim::{FaultSettings, WalkDriver, WalkEventKind, WalkSettings};
+use haptic_foothold::locomotion::{Event, GaitOverrides, PhaseKind};
+use haptic_foothold::sim::{
+    FaultSettings, RandomWedgeSettings, SensorNoiseSettings, WalkDriver, WalkEventKind,
+    WalkSettings,
+};
 use haptic_foothold::wbc::{Leg, LegCommand};
 use nalgebra::Vector3;
 
@@ -69,9 +72,11 @@ fn push_lifted(name: &str, fraction: f64, when: When, gait: impl Fn(&mut GaitOve
         }
         if let Some((t, leg)) = pushed {
             stepped_after = d.world().time() > t + 1.0
-                && d.crawl().last_output().events.iter().any(|e| {
-                    matches!(e, haptic_foothold::locomotion::Event::StepDone { leg: l, .. } if *l == leg)
-                });
+                && d.crawl()
+                    .last_output()
+                    .events
+                    .iter()
+                    .any(|e| matches!(e, Event::StepDone { leg: l, .. } if *l == leg));
         }
     }
     let (t_push, leg) = pushed.unwrap_or_else(|| panic!("{name}: no push"));
@@ -154,6 +159,169 @@ fn a_push_at_the_top_of_a_high_swing_puts_the_foot_down_crate_robot() {
 #[test]
 fn a_push_at_the_top_of_a_high_swing_puts_the_foot_down_compact_robot() {
     push_at_the_top_of_a_high_swing("compact.toml");
+}
+
+/// A push while a probe's foot is over an inclined iced tile, on its first touch:
+/// the foot is put down on that tile with a cone along world z (the normal is not known
+/// yet), and on a 0.22–0.28 rad slope of μ 0.1 no force in that cone holds. While the
+/// push needs the foot it stands, and each slide turns its cone's normal at right angles
+/// to the slide's chord; once the margin holds and the trunk is no longer driven off, a foot
+/// that slid is held in place ([`Event::PutDownSlid`]). No stance foot slides outside
+/// the push and the 0.5 s after it, the last turned normal is within 0.6 of world z's
+/// angle from the ground's, and the step resumes after the hold. (In the campaign, all five faults, seed 5: such a foot
+/// carried 85 N after the push and slid 0.27 m on the crate's robot, 127 mm outside the
+/// push on the compact robot. Here, without the watch, the put-down foot slid 56 mm
+/// outside the push on the crate's robot and 1.6 mm on the compact one.)
+fn push_while_probing_inclined_ice(name: &str, noise_scale: f64) {
+    let (file, model) = robot(name);
+    let settings = WalkSettings {
+        sensors: SensorNoiseSettings::default().scaled(noise_scale),
+        length_m: 1.0,
+        terrain: RandomWedgeSettings {
+            inclination_rad: [0.22, 0.28],
+            // Ice beyond the start area: a foot put down there slides on whatever tile it
+            // slides onto.
+            mu: [0.1, 0.1],
+            // Only the tiles under the standing robot flat: the first probes reach the
+            // slopes.
+            start_half_extent_m: [0.25, 0.5],
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut d = WalkDriver::new(&model, &file.gait, &settings).unwrap();
+    let weight = model.total_mass() * 9.81;
+    let mut pushed: Option<(f64, Leg, f64)> = None;
+    let mut turned = None;
+    while d.world().time() < 120.0 {
+        assert!(
+            d.tick(&mut |_| {}, None).unwrap(),
+            "{name}: the walk ended at {:.2} s: {:?}",
+            d.world().time(),
+            d.report().events.last()
+        );
+        if let Some((t, leg, _)) = pushed {
+            if d.world().time() > t + 3.0 {
+                break;
+            }
+            // Each turned normal, with the true normal under the foot.
+            for e in &d.crawl().last_output().events {
+                if let Event::PutDownSlid {
+                    leg: l,
+                    cone: Some(c),
+                    ..
+                } = e
+                    && *l == leg
+                {
+                    let p = d.world().ground_truth().feet[leg.index()].p_W;
+                    if let Some(g) = d.world().terrain().surface_at(p.x, p.y) {
+                        turned = Some((c.normal().into_inner(), g.normal_W.into_inner()));
+                    }
+                }
+            }
+            continue;
+        }
+        let out = d.crawl().last_output();
+        let Some(leg) = Leg::ALL
+            .into_iter()
+            .find(|l| matches!(out.legs[l.index()], LegCommand::Swing(_)))
+        else {
+            continue;
+        };
+        if d.crawl().phase() != PhaseKind::Touching {
+            continue;
+        }
+        let foot = d.world().ground_truth().feet[leg.index()].p_W;
+        let Some(ground) = d.world().terrain().surface_at(foot.x, foot.y) else {
+            continue;
+        };
+        let tilt = ground.normal_W.z.acos();
+        // Well inside the tile: the put-down comes down on it.
+        let inside = d.world().terrain().tile(ground.tile).is_some_and(|t| {
+            (0..2).all(|k| (foot[k] - t.center_xy_m[k]).abs() < 0.5 * t.size_xy_m[k] - 0.05)
+        });
+        if tilt < 0.2 || !inside {
+            continue;
+        }
+        let com = d.world().ground_truth().state.p_WB;
+        let dir = Vector3::new(foot.x - com.x, foot.y - com.y, 0.0).normalize();
+        let t = d.world().time();
+        d.push_trunk(&(dir * 0.15 * weight), 0.3).unwrap();
+        pushed = Some((t, leg, tilt));
+    }
+    let (t_push, leg, tilt) =
+        pushed.unwrap_or_else(|| panic!("{name}: no probe over a steep tile"));
+    let r = d.finish();
+    let at = |f: &dyn Fn(&WalkEventKind) -> bool| {
+        r.events
+            .iter()
+            .find(|e| e.leg == Some(leg) && e.time_s >= t_push && f(&e.kind))
+            .map(|e| e.time_s)
+    };
+    let aborted = at(&|k| matches!(k, WalkEventKind::StepAborted { .. }));
+    let down = at(&|k| matches!(k, WalkEventKind::PutDown { .. }));
+    let slid = r.events.iter().find_map(|e| match e.kind {
+        WalkEventKind::PutDownSlid { displacement_m, .. }
+            if e.leg == Some(leg) && e.time_s >= t_push =>
+        {
+            Some((e.time_s, displacement_m))
+        }
+        _ => None,
+    });
+    let held = r.events.iter().find_map(|e| match e.kind {
+        WalkEventKind::PutDownSlid { normal_W: None, .. }
+            if e.leg == Some(leg) && e.time_s >= t_push =>
+        {
+            Some(e.time_s)
+        }
+        _ => None,
+    });
+    let resumed = at(&|k| matches!(k, WalkEventKind::StepResumed));
+
+    println!(
+        "{name}: pushed at {t_push:.2} s over a {tilt:.3} rad iced tile; aborted {aborted:?}, put down {down:?}, slid {slid:?}, held {held:?}, resumed {resumed:?}; slip {:.3} mm ({:.3} mm outside the push)",
+        1e3 * r.max_stance_slip_m,
+        1e3 * r.max_stance_slip_outside_push_m
+    );
+    assert!(aborted.is_some() && down.is_some(), "{name}: no put-down");
+    let (t_slid, _) = slid.unwrap_or_else(|| panic!("{name}: the put-down foot did not slide"));
+    assert!(t_slid >= down.unwrap(), "{name}: slid before standing");
+    // The last turned normal, against the true normal of the tile under the foot then.
+    let (n, n_true) = turned.unwrap_or_else(|| panic!("{name}: no normal turned by a slide"));
+    let off = n.dot(&n_true).clamp(-1.0, 1.0).acos();
+    let z_off = n_true.z.clamp(-1.0, 1.0).acos();
+    println!(
+        "{name}: the last turned normal is {off:.3} rad off the ground's (world z: {z_off:.3} rad)"
+    );
+    assert!(off < 0.6 * z_off, "{name}: turned normal {off} rad off");
+    let held = held.unwrap_or_else(|| panic!("{name}: the put-down foot was not held"));
+    assert!(
+        resumed.is_some_and(|t| t > held),
+        "{name}: the step did not resume after the hold"
+    );
+    assert!(!r.fell, "{name}: fell");
+    assert!(
+        r.max_stance_slip_outside_push_m <= 1e-3,
+        "{name}: stance slip {} mm outside the push",
+        1e3 * r.max_stance_slip_outside_push_m
+    );
+}
+
+#[test]
+fn a_put_down_foot_that_slides_on_inclined_ice_is_held_crate_robot() {
+    push_while_probing_inclined_ice("quadruped.toml", 1.0);
+}
+
+#[test]
+fn a_put_down_foot_that_slides_on_inclined_ice_is_held_compact_robot() {
+    push_while_probing_inclined_ice("compact.toml", 1.0);
+}
+
+/// Three times the sensor noise: the slide thresholds (6 σ of the measured foot-position
+/// noise) grow with it, and the bar still holds.
+#[test]
+fn a_put_down_foot_that_slides_on_inclined_ice_is_held_at_three_times_the_noise() {
+    push_while_probing_inclined_ice("quadruped.toml", 3.0);
 }
 
 /// A walk with pushes drawn by the faults' seed: each push is logged with its force (the

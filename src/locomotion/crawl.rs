@@ -71,7 +71,7 @@ pub const MARGIN_RESIDUAL_FRACTION: f64 = 0.02;
 pub const MARGIN_FILTER_S: f64 = 0.025;
 
 /// The trunk is steady again after a put-down when it moves slower than this relative to
-/// its target, m/s, for the gait's `settle_s`. Measured: while a leg swings or probes the
+/// its target (low-passed over [`MARGIN_FILTER_S`]), m/s, for the gait's `settle_s`. Measured: while a leg swings or probes the
 /// trunk moved at most 0.022 m/s (both robots, default field); a push of 0.15 of the
 /// weight moved it at 0.16–0.2 m/s.
 pub const STEADY_SPEED_MPS: f64 = 0.05;
@@ -360,12 +360,38 @@ pub enum Event {
         phase: PhaseKind,
     },
     /// A put-down foot touched the ground and stands, with a cone along the normal the
-    /// exploration had found (world z before three touches) and [`PUT_DOWN_MU`].
+    /// exploration had found (world z before three touches) and [`PUT_DOWN_MU`]; or a
+    /// put-down foot held after it slid ([`Event::PutDownSlid`]) stands again, the
+    /// stance's force margin having run out without it.
     PutDown {
         /// The leg.
         leg: Leg,
         /// Its cone.
         cone: FrictionCone,
+    },
+    /// A put-down foot slid away from where it stood (its cone is a guess on ground
+    /// nobody explored: on an inclined iced tile no force along world z holds). When
+    /// the stance's force margin does not need it and the trunk is not driven off its
+    /// path, it is held where it is, no longer a stance foot (`cone` `None`), until the
+    /// margin runs out again ([`Event::PutDown`] once more) or the step resumes.
+    /// Otherwise it stands on with `cone`: the put-down cone's normal turned to be at
+    /// right angles to the chord from where the foot first stood to where it is (the
+    /// ground's plane holds the slide), once that chord is beyond the one-sample
+    /// threshold and the turned normal within 45° of world z (else the cone as it was),
+    /// and its slide measured from here. A stop while it is held stands it again first
+    /// ([`Event::PutDown`]).
+    PutDownSlid {
+        /// The leg.
+        leg: Leg,
+        /// The foot's displacement along the surface from where it stood or last slid
+        /// (world, less its roll), m.
+        displacement_m: f64,
+        /// The threshold it crossed, m: twice the explorer's slip displacement, and at
+        /// least 6 σ of the displacement's noise (one sample, or the position low-passed
+        /// over [`MARGIN_FILTER_S`], against the mean over the first 50 ms it stood).
+        threshold_m: f64,
+        /// The cone it stands on with, or `None`: held in place.
+        cone: Option<FrictionCone>,
     },
     /// An aborted step starts again (the trunk is steady): the leg lifts and its
     /// exploration or landing begins anew.
@@ -526,10 +552,12 @@ enum Phase {
         resume: bool,
     },
     /// Four feet down after an aborted step: waiting for the trunk to be steady since
-    /// `since` (s).
+    /// `since` (s), with the put-down foot watched for sliding (`None` when it found no
+    /// ground and holds in the air).
     Steady {
         t0: f64,
         since: Option<f64>,
+        watch: Option<SlideWatch>,
     },
     Stopped,
 }
@@ -593,6 +621,66 @@ struct RollTrack {
     shank0: UnitQuaternion<f64>,
     normal: Unit<Vector3<f64>>,
     roll: StanceRoll,
+}
+
+/// A put-down foot watched for sliding while the trunk steadies
+/// ([`Event::PutDownSlid`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SlideWatch {
+    leg: Leg,
+    /// The cone it stands with.
+    cone: FrictionCone,
+    /// When it stood (or last slid), s, and its shank's orientation then (world).
+    t0: f64,
+    shank0: Option<UnitQuaternion<f64>>,
+    /// The sum and count of its centre's samples (world, m, less the roll since
+    /// `shank0`) over the first [`PRESS_WINDOW_S`] from `t0`: where it stood.
+    sum: Vector3<f64>,
+    n: u32,
+    /// Its centre low-passed over [`MARGIN_FILTER_S`] (world, m), that low-pass's
+    /// variance in units of one sample's, and the time of the last sample, s.
+    ema: Vector3<f64>,
+    ema_var: f64,
+    t_last: f64,
+    /// Held in place (it slid) rather than standing.
+    held: bool,
+    /// Where it first stood: the sum and count of its centre's samples over the first
+    /// [`PRESS_WINDOW_S`] after `t_origin` (world, m, less the roll since
+    /// `shank_origin`), kept through every slide.
+    origin_sum: Vector3<f64>,
+    origin_n: u32,
+    t_origin: f64,
+    shank_origin: Option<UnitQuaternion<f64>>,
+    /// The normal of the cone it was put down with.
+    first_normal: Vector3<f64>,
+}
+
+impl SlideWatch {
+    fn new(leg: Leg, cone: FrictionCone, t: f64) -> Self {
+        Self {
+            leg,
+            cone,
+            t0: t,
+            shank0: None,
+            sum: Vector3::zeros(),
+            n: 0,
+            ema: Vector3::zeros(),
+            ema_var: 1.0,
+            t_last: t,
+            held: false,
+            origin_sum: Vector3::zeros(),
+            origin_n: 0,
+            t_origin: t,
+            shank_origin: None,
+            first_normal: cone.normal().into_inner(),
+        }
+    }
+
+    /// Measures again from `p` (m) and `shank0` at `t` (s).
+    fn restart(&mut self, p: &Vector3<f64>, shank0: Option<UnitQuaternion<f64>>, t: f64) {
+        (self.t0, self.shank0, self.sum, self.n) = (t, shank0, *p, 1);
+        (self.ema, self.ema_var, self.t_last) = (*p, 1.0, t);
+    }
 }
 
 /// The press test of a landed foot on an explored foothold.
@@ -1092,6 +1180,18 @@ impl HapticCrawl {
             self.pending_stop = Some(reason);
             return;
         }
+        // A put-down foot held after a slide stands again with its watched cone (its
+        // normal turned by the slides), not with a new put-down's guess.
+        if let Phase::Steady { watch: Some(w), .. } = self.phase
+            && w.held
+        {
+            self.legs[w.leg.index()] = LegCommand::Stance(w.cone);
+            self.push(Event::PutDown {
+                leg: w.leg,
+                cone: w.cone,
+            });
+            return self.hard_stop(reason);
+        }
         let mut lifted = Leg::ALL
             .into_iter()
             .filter(|l| matches!(self.legs[l.index()], LegCommand::Swing(_)));
@@ -1120,7 +1220,8 @@ impl HapticCrawl {
     /// on contact the foot stands with a cone along the exploration's normal (when the
     /// leg is exploring here and has touched three times; world z otherwise) and
     /// [`PUT_DOWN_MU`]. With no contact `settle_s` after the target stopped, the foot
-    /// holds where it is.
+    /// holds where it is. While the trunk steadies after an abort, the standing foot is
+    /// watched for sliding (`watch_put_down`).
     fn begin_put_down(&mut self, leg: Leg, t: f64, resume: bool) {
         // Only the exploration in progress knows this ground: the explorer keeps the
         // leg's last estimate after it, which is of another foothold.
@@ -1795,9 +1896,7 @@ impl HapticCrawl {
                 // window's mean (a still foot crosses 6 σ in ~1e-9 of its samples).
                 if el >= PRESS_WINDOW_S && press.start_n > 0 {
                     let moved = press.moved(&p);
-                    let sigma = self.press_sigma(press.start_n, 1);
-                    let slip_m = self.probe.explorer().settings().slide.slip_displacement_m;
-                    if moved > (2.0 * slip_m).max(6.0 * sigma) {
+                    if moved > self.slid_threshold_m(press.start_n) {
                         press.end_sum = p;
                         press.end_n = 1;
                         return self.end_press(leg, &press, t);
@@ -1842,7 +1941,18 @@ impl HapticCrawl {
                         self.hold_leg(leg);
                     }
                     if resume {
-                        self.phase = Phase::Steady { t0: t, since: None };
+                        let watch = touched.then(|| {
+                            let (p, shank0) = self.watched_foot(leg, &cone, None, state);
+                            let mut w = SlideWatch::new(leg, cone, t);
+                            w.restart(&p, shank0, t);
+                            (w.origin_sum, w.origin_n, w.shank_origin) = (p, 1, shank0);
+                            w
+                        });
+                        self.phase = Phase::Steady {
+                            t0: t,
+                            since: None,
+                            watch,
+                        };
                     } else {
                         let reason = self.pending_stop.take().unwrap_or(StopReason::Requested);
                         self.hard_stop(reason);
@@ -1857,9 +1967,20 @@ impl HapticCrawl {
                 ));
                 Ok(false)
             }
-            Phase::Steady { t0, since } => {
-                let trunk_v = self.trunk.map_or(Vector3::zeros(), |tr| tr.v_WB);
-                let steady = !self.margin_lost && (state.v_WB - trunk_v).norm() < STEADY_SPEED_MPS;
+            Phase::Steady {
+                t0,
+                since,
+                mut watch,
+            } => {
+                if let Some(w) = watch.as_mut() {
+                    self.watch_put_down(w, state, t);
+                }
+                // The velocity error low-passed as for the abort (`check_margin`): one
+                // sample's carries the sensor noise (at three times the default noise,
+                // 0.03 m/s per axis, its norm is above 0.05 m/s in about half the samples,
+                // and no put-down was ever steady for `settle_s`: every push that aborted
+                // a step stopped the walk, `StanceUnheld`).
+                let steady = !self.margin_lost && self.v_err_ema.norm() < STEADY_SPEED_MPS;
                 let since = if steady { since.or(Some(t)) } else { None };
                 let settle = self.settings.gait.settle_s;
                 match since {
@@ -1876,7 +1997,7 @@ impl HapticCrawl {
                         Ok(false)
                     }
                     _ => {
-                        self.phase = Phase::Steady { t0, since };
+                        self.phase = Phase::Steady { t0, since, watch };
                         Ok(false)
                     }
                 }
@@ -2426,8 +2547,146 @@ impl HapticCrawl {
         Ok(true)
     }
 
+    /// The displacement along the surface (m) beyond which a foot that stood still since
+    /// a mean of `n` samples of its position is sliding, judged from one sample: twice
+    /// the explorer's slip displacement, and at least 6 σ of the difference per axis (a
+    /// still foot's two-axis displacement crosses it in exp(-18), ~2e-8, of its
+    /// samples).
+    fn slid_threshold_m(&self, n: u32) -> f64 {
+        let slip_m = self.probe.explorer().settings().slide.slip_displacement_m;
+        (2.0 * slip_m).max(6.0 * self.press_sigma(n, 1))
+    }
+
+    /// A put-down foot's centre (world, m) less its roll since `shank0` (the shank's
+    /// orientation when it stood; none: not rolled), and the shank's orientation now.
+    fn watched_foot(
+        &self,
+        leg: Leg,
+        cone: &FrictionCone,
+        shank0: Option<UnitQuaternion<f64>>,
+        state: &RobotState,
+    ) -> (Vector3<f64>, Option<UnitQuaternion<f64>>) {
+        let (centre, _) = foot_motion(&self.data, leg, state);
+        let rot = self.data.joint_pose(leg, 2).map(|x| x.rotation);
+        let radius = self.model.leg(leg).foot_radius.unwrap_or(0.0);
+        let p = match (rot, shank0) {
+            (Some(r), Some(r0)) => centre - rolled(&r0, &r, &cone.normal().into_inner(), radius),
+            _ => centre,
+        };
+        (p, rot)
+    }
+
+    /// A put-down foot stands on ground nobody explored, with a cone along a guessed
+    /// normal, and is watched for sliding ([`Self::slid_threshold_m`] from where it
+    /// stood). While the stance's force margin needs it or the trunk is still driven off
+    /// its path (the push, as in [`Self::check_margin`]), a slide turns its cone's normal
+    /// at right angles to the slide's chord and it stands on; after that, a foot that slid is
+    /// held in place, and it stands again when the margin runs out
+    /// ([`Event::PutDownSlid`]). Measured on the crate's robot (all five faults, seed 5):
+    /// a foot put down by a probe's abort on an iced tile inclined 0.24 rad, with the
+    /// cone along world z (two touches made), carried 85 N after the push and slid
+    /// 0.27 m in the 1.6 s until the step resumed. Holding it as soon as the margin
+    /// held, with the trunk still driven off, the compact robot's margin ran out again
+    /// within 3–20 ms, seven times in 0.2 s.
+    fn watch_put_down(&mut self, w: &mut SlideWatch, state: &RobotState, t: f64) {
+        if w.held {
+            if self.margin_lost {
+                let (p, shank0) = self.watched_foot(w.leg, &w.cone, None, state);
+                w.restart(&p, shank0, t);
+                w.held = false;
+                self.legs[w.leg.index()] = LegCommand::Stance(w.cone);
+                self.push(Event::PutDown {
+                    leg: w.leg,
+                    cone: w.cone,
+                });
+            }
+            return;
+        }
+        let (p, rot) = self.watched_foot(w.leg, &w.cone, w.shank0, state);
+        if t - w.t0 < PRESS_WINDOW_S {
+            w.sum += p;
+            w.n += 1;
+        }
+        // The same sample, less the roll since the foot first stood.
+        let (p_origin, _) = self.watched_foot(w.leg, &w.cone, w.shank_origin, state);
+        if t - w.t_origin < PRESS_WINDOW_S {
+            w.origin_sum += p_origin;
+            w.origin_n += 1;
+        }
+        let a = -(-(t - w.t_last).max(0.0) / MARGIN_FILTER_S).exp_m1();
+        w.ema += (p - w.ema) * a;
+        // The low-pass's variance in units of a sample's (independent samples; exact for
+        // uneven ticks and from its first sample on).
+        w.ema_var = (1.0 - a) * (1.0 - a) * w.ema_var + a * a;
+        w.t_last = t;
+        let anchor = w.sum / f64::from(w.n.max(1));
+        // Two tests of the displacement along the surface (a foot that settles or sinks
+        // along the normal has not slid): one sample against where it stood (a fast
+        // slide, found at once) and, once that is a whole window's mean, the low-passed
+        // position against it (a creep, found at a fraction of the one-sample threshold).
+        let n = w.cone.normal().into_inner();
+        let along = |d: Vector3<f64>| (d - n * n.dot(&d)).norm();
+        let sigma = self.probe.explorer().position_noise_m();
+        let slip_m = self.probe.explorer().settings().slide.slip_displacement_m;
+        let ema_test = (t - w.t0 >= PRESS_WINDOW_S).then(|| {
+            let var = 1.0 / f64::from(w.n.max(1)) + w.ema_var;
+            (2.0 * slip_m).max(6.0 * sigma * var.sqrt())
+        });
+        let tests = [
+            Some((p - anchor, self.slid_threshold_m(w.n.max(1)))),
+            ema_test.map(|th| (w.ema - anchor, th)),
+        ];
+        let Some((slide, threshold_m)) =
+            tests.into_iter().flatten().find(|(d, th)| along(*d) > *th)
+        else {
+            return;
+        };
+        let moved = along(slide);
+        let pushed = self.v_err_ema.norm() > STEADY_SPEED_MPS;
+        let cone = if !self.margin_lost && !pushed {
+            self.hold_leg(w.leg);
+            w.held = true;
+            None
+        } else {
+            // Still needed: the ground's plane holds the slide, so its normal is at right
+            // angles to it. The nearest such normal to the first cone's: a foot put down
+            // with world z on a plane inclined by θ, sliding straight down it, gets the
+            // plane's normal exactly (n - (n·d) d = cos θ n_true). The direction is the
+            // chord from where the foot first stood to where it is (it lies in the plane
+            // however the path bends, and its noise shrinks as the slide grows; turning
+            // from each slide's own direction in turn, off by up to 1/6 rad at the
+            // one-sample threshold, drifted the normal 0.83 rad from world z within
+            // 0.35 s at three times the default noise). A normal more than 45° off world
+            // z is not taken: that is no ground a foot stands on (the foot went over an
+            // edge).
+            let n0 = w.first_normal;
+            let chord = p_origin - w.origin_sum / f64::from(w.origin_n.max(1));
+            let turned = (along(chord) > self.slid_threshold_m(w.origin_n.max(1)))
+                .then(|| chord.try_normalize(1e-12))
+                .flatten()
+                .and_then(|d| (n0 - d * n0.dot(&d)).try_normalize(1e-9));
+            if let Some(c) = turned
+                .filter(|m| m.z >= std::f64::consts::FRAC_1_SQRT_2)
+                .and_then(|m| FrictionCone::new(m, PUT_DOWN_MU, 0.0).ok())
+            {
+                w.cone = c;
+                self.legs[w.leg.index()] = LegCommand::Stance(c);
+            }
+            // Measured again from here.
+            let (p, _) = self.watched_foot(w.leg, &w.cone, None, state);
+            w.restart(&p, rot, t);
+            Some(w.cone)
+        };
+        self.push(Event::PutDownSlid {
+            leg: w.leg,
+            displacement_m: moved,
+            threshold_m,
+            cone,
+        });
+    }
+
     /// The standard deviation of the difference of two means of `n_a` and `n_b` foot
-    /// positions, m, from the explorer's measured position noise.
+    /// positions, m (per axis), from the explorer's measured position noise.
     fn press_sigma(&self, n_a: u32, n_b: u32) -> f64 {
         self.probe.explorer().position_noise_m()
             * (1.0 / f64::from(n_a) + 1.0 / f64::from(n_b)).sqrt()

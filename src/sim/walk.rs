@@ -359,6 +359,16 @@ pub enum WalkEventKind {
         /// Its contact point, world, m (ground truth).
         position_W: [f64; 3],
     },
+    /// Reaction: a put-down foot slid ([`crate::locomotion::Event::PutDownSlid`]): held
+    /// in place (the stance did not need it), or standing on with its cone's normal
+    /// turned at right angles to the slide's chord.
+    PutDownSlid {
+        /// Its displacement along the surface from where it stood or last slid (the
+        /// layer's estimate), m.
+        displacement_m: f64,
+        /// The turned cone's normal, world (`None`: held in place).
+        normal_W: Option<[f64; 3]>,
+    },
     /// Reaction: an aborted step started again.
     StepResumed,
     /// Reaction: the layer began a detour.
@@ -785,6 +795,22 @@ impl WalkDriver {
                         },
                     });
                 }
+                Event::PutDownSlid {
+                    leg,
+                    displacement_m,
+                    cone,
+                    ..
+                } => report.events.push(WalkEvent {
+                    time_s: now,
+                    leg: Some(*leg),
+                    kind: WalkEventKind::PutDownSlid {
+                        displacement_m: *displacement_m,
+                        normal_W: cone.map(|c| {
+                            let n = c.normal();
+                            [n.x, n.y, n.z]
+                        }),
+                    },
+                }),
                 Event::StepDone { leg, .. } => {
                     world.restart_contact_episode(*leg);
                     self.slip_base_W[leg.index()] = None;

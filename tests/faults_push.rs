@@ -12,11 +12,22 @@ mod common;
 use common::robot;
 use haptic_foothold::locomotion::{Event, GaitOverrides, PhaseKind};
 use haptic_foothold::sim::{
-    FaultSettings, RandomWedgeSettings, SensorNoiseSettings, WalkDriver, WalkEventKind,
+    FaultSettings, RandomWedgeSettings, SensorNoiseSettings, WalkDriver, WalkEventKind, WalkReport,
     WalkSettings,
 };
 use haptic_foothold::wbc::{Leg, LegCommand};
 use nalgebra::Vector3;
+
+/// The campaign's bars for a walk with pushes: no fall, and no stance foot slipped more
+/// than 1 mm outside the pushes and the 0.5 s after each.
+fn assert_no_fall_nor_slip_outside_pushes(name: &str, r: &WalkReport) {
+    assert!(!r.fell, "{name}: fell");
+    assert!(
+        r.max_stance_slip_outside_push_m <= 1e-3,
+        "{name}: stance slip {} mm outside the push",
+        1e3 * r.max_stance_slip_outside_push_m
+    );
+}
 
 /// When to push: once a probe touches, or at the top of a swing.
 #[derive(Clone, Copy)]
@@ -118,12 +129,7 @@ fn push_lifted(name: &str, fraction: f64, when: When, gait: impl Fn(&mut GaitOve
             .any(|f| f.leg == leg && f.time_s > resumed && f.is_stance()),
         "{name}: no foothold after resuming"
     );
-    assert!(!r.fell, "{name}: fell");
-    assert!(
-        r.max_stance_slip_outside_push_m <= 1e-3,
-        "{name}: stance slip {} mm outside the push",
-        1e3 * r.max_stance_slip_outside_push_m
-    );
+    assert_no_fall_nor_slip_outside_pushes(name, &r);
 }
 
 #[test]
@@ -299,12 +305,7 @@ fn push_while_probing_inclined_ice(name: &str, noise_scale: f64) {
         resumed.is_some_and(|t| t > held),
         "{name}: the step did not resume after the hold"
     );
-    assert!(!r.fell, "{name}: fell");
-    assert!(
-        r.max_stance_slip_outside_push_m <= 1e-3,
-        "{name}: stance slip {} mm outside the push",
-        1e3 * r.max_stance_slip_outside_push_m
-    );
+    assert_no_fall_nor_slip_outside_pushes(name, &r);
 }
 
 #[test]

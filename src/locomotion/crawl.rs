@@ -71,9 +71,9 @@ pub const MARGIN_RESIDUAL_FRACTION: f64 = 0.02;
 pub const MARGIN_FILTER_S: f64 = 0.025;
 
 /// The trunk is steady again after a put-down when it moves slower than this relative to
-/// its target (low-passed over [`MARGIN_FILTER_S`]), m/s, for the gait's `settle_s`. Measured: while a leg swings or probes the
-/// trunk moved at most 0.022 m/s (both robots, default field); a push of 0.15 of the
-/// weight moved it at 0.16–0.2 m/s.
+/// its target (low-passed over [`MARGIN_FILTER_S`]), m/s, for the gait's `settle_s`.
+/// Measured: while a leg swings or probes the trunk moved at most 0.022 m/s (both
+/// robots, default field); a push of 0.15 of the weight moved it at 0.16–0.2 m/s.
 pub const STEADY_SPEED_MPS: f64 = 0.05;
 
 /// A joint's actuator fell short of its command when the robot state's `tau_applied`
@@ -614,6 +614,33 @@ fn rolled(
     (r * r0.inverse()).scaled_axis().cross(n) * radius_m
 }
 
+/// `leg`'s foot centre (world, m) and its shank's orientation (world; `None` without
+/// the joint's pose).
+fn foot_and_shank(
+    data: &RobotData,
+    leg: Leg,
+    state: &RobotState,
+) -> (Vector3<f64>, Option<UnitQuaternion<f64>>) {
+    let (centre, _) = foot_motion(data, leg, state);
+    (centre, data.joint_pose(leg, 2).map(|x| x.rotation))
+}
+
+/// A sphere foot's centre `centre` (m) less its roll (radius `radius_m`, m, on a surface
+/// of normal `n`) since its shank turned from `from` to `now` (world); `centre` when
+/// either is unknown.
+fn unrolled(
+    centre: &Vector3<f64>,
+    from: Option<UnitQuaternion<f64>>,
+    now: Option<UnitQuaternion<f64>>,
+    n: &Vector3<f64>,
+    radius_m: f64,
+) -> Vector3<f64> {
+    match (from, now) {
+        (Some(r0), Some(r)) => centre - rolled(&r0, &r, n, radius_m),
+        _ => *centre,
+    }
+}
+
 /// A stance's roll being measured: the shank's orientation (world) and the foothold's
 /// normal when it began, and the path so far.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -623,6 +650,44 @@ struct RollTrack {
     roll: StanceRoll,
 }
 
+/// The mean of a foot's centre over the first [`PRESS_WINDOW_S`] from `t0` (world, m,
+/// less the roll since the shank's orientation `shank0`, world).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct WindowMean {
+    t0: f64,
+    shank0: Option<UnitQuaternion<f64>>,
+    sum: Vector3<f64>,
+    n: u32,
+}
+
+impl WindowMean {
+    /// Begins at `t` (s) with the sample `p` (m).
+    fn new(p: &Vector3<f64>, shank0: Option<UnitQuaternion<f64>>, t: f64) -> Self {
+        Self {
+            t0: t,
+            shank0,
+            sum: *p,
+            n: 1,
+        }
+    }
+
+    /// Adds the sample `p` (m) at `t` (s) while the window lasts.
+    fn add(&mut self, p: &Vector3<f64>, t: f64) {
+        if t - self.t0 < PRESS_WINDOW_S {
+            self.sum += p;
+            self.n += 1;
+        }
+    }
+
+    fn mean(&self) -> Vector3<f64> {
+        self.sum / f64::from(self.n.max(1))
+    }
+
+    fn complete(&self, t: f64) -> bool {
+        t - self.t0 >= PRESS_WINDOW_S
+    }
+}
+
 /// A put-down foot watched for sliding while the trunk steadies
 /// ([`Event::PutDownSlid`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -630,55 +695,49 @@ struct SlideWatch {
     leg: Leg,
     /// The cone it stands with.
     cone: FrictionCone,
-    /// When it stood (or last slid), s, and its shank's orientation then (world).
-    t0: f64,
-    shank0: Option<UnitQuaternion<f64>>,
-    /// The sum and count of its centre's samples (world, m, less the roll since
-    /// `shank0`) over the first [`PRESS_WINDOW_S`] from `t0`: where it stood.
-    sum: Vector3<f64>,
-    n: u32,
-    /// Its centre low-passed over [`MARGIN_FILTER_S`] (world, m), that low-pass's
-    /// variance in units of one sample's, and the time of the last sample, s.
+    /// Where it stood since it stood or last slid.
+    at: WindowMean,
+    /// Its centre low-passed over [`MARGIN_FILTER_S`] (world, m, less the roll since
+    /// `at.shank0`), that low-pass's variance in units of one sample's, and the time of
+    /// the last sample, s.
     ema: Vector3<f64>,
     ema_var: f64,
     t_last: f64,
     /// Held in place (it slid) rather than standing.
     held: bool,
-    /// Where it first stood: the sum and count of its centre's samples over the first
-    /// [`PRESS_WINDOW_S`] after `t_origin` (world, m, less the roll since
-    /// `shank_origin`), kept through every slide.
-    origin_sum: Vector3<f64>,
-    origin_n: u32,
-    t_origin: f64,
-    shank_origin: Option<UnitQuaternion<f64>>,
-    /// The normal of the cone it was put down with.
+    /// Where it first stood, kept through every slide, and the normal of the cone it was
+    /// put down with.
+    origin: WindowMean,
     first_normal: Vector3<f64>,
 }
 
 impl SlideWatch {
-    fn new(leg: Leg, cone: FrictionCone, t: f64) -> Self {
+    /// A foot put down with `cone`, first sampled at `p` (m) with its shank at `shank0`
+    /// at `t` (s).
+    fn new(
+        leg: Leg,
+        cone: FrictionCone,
+        p: &Vector3<f64>,
+        shank0: Option<UnitQuaternion<f64>>,
+        t: f64,
+    ) -> Self {
+        let at = WindowMean::new(p, shank0, t);
         Self {
             leg,
             cone,
-            t0: t,
-            shank0: None,
-            sum: Vector3::zeros(),
-            n: 0,
-            ema: Vector3::zeros(),
+            at,
+            ema: *p,
             ema_var: 1.0,
             t_last: t,
             held: false,
-            origin_sum: Vector3::zeros(),
-            origin_n: 0,
-            t_origin: t,
-            shank_origin: None,
+            origin: at,
             first_normal: cone.normal().into_inner(),
         }
     }
 
     /// Measures again from `p` (m) and `shank0` at `t` (s).
     fn restart(&mut self, p: &Vector3<f64>, shank0: Option<UnitQuaternion<f64>>, t: f64) {
-        (self.t0, self.shank0, self.sum, self.n) = (t, shank0, *p, 1);
+        self.at = WindowMean::new(p, shank0, t);
         (self.ema, self.ema_var, self.t_last) = (*p, 1.0, t);
     }
 }
@@ -1892,8 +1951,7 @@ impl HapticCrawl {
                     return self.end_press(leg, &press, t);
                 }
                 // A foot already sliding away ends the press at once: one sample beyond
-                // twice the slip displacement and 6 σ of one sample from the start
-                // window's mean (a still foot crosses 6 σ in ~1e-9 of its samples).
+                // `slid_threshold_m` from the start window's mean.
                 if el >= PRESS_WINDOW_S && press.start_n > 0 {
                     let moved = press.moved(&p);
                     if moved > self.slid_threshold_m(press.start_n) {
@@ -1942,11 +2000,8 @@ impl HapticCrawl {
                     }
                     if resume {
                         let watch = touched.then(|| {
-                            let (p, shank0) = self.watched_foot(leg, &cone, None, state);
-                            let mut w = SlideWatch::new(leg, cone, t);
-                            w.restart(&p, shank0, t);
-                            (w.origin_sum, w.origin_n, w.shank_origin) = (p, 1, shank0);
-                            w
+                            let (p, shank0) = foot_and_shank(&self.data, leg, state);
+                            SlideWatch::new(leg, cone, &p, shank0, t)
                         });
                         self.phase = Phase::Steady {
                             t0: t,
@@ -2553,27 +2608,15 @@ impl HapticCrawl {
     /// still foot's two-axis displacement crosses it in exp(-18), ~2e-8, of its
     /// samples).
     fn slid_threshold_m(&self, n: u32) -> f64 {
-        let slip_m = self.probe.explorer().settings().slide.slip_displacement_m;
-        (2.0 * slip_m).max(6.0 * self.press_sigma(n, 1))
+        self.slide_threshold_for_m(1.0 / f64::from(n.max(1)) + 1.0)
     }
 
-    /// A put-down foot's centre (world, m) less its roll since `shank0` (the shank's
-    /// orientation when it stood; none: not rolled), and the shank's orientation now.
-    fn watched_foot(
-        &self,
-        leg: Leg,
-        cone: &FrictionCone,
-        shank0: Option<UnitQuaternion<f64>>,
-        state: &RobotState,
-    ) -> (Vector3<f64>, Option<UnitQuaternion<f64>>) {
-        let (centre, _) = foot_motion(&self.data, leg, state);
-        let rot = self.data.joint_pose(leg, 2).map(|x| x.rotation);
-        let radius = self.model.leg(leg).foot_radius.unwrap_or(0.0);
-        let p = match (rot, shank0) {
-            (Some(r), Some(r0)) => centre - rolled(&r0, &r, &cone.normal().into_inner(), radius),
-            _ => centre,
-        };
-        (p, rot)
+    /// Twice the explorer's slip displacement, and at least 6 σ of a displacement whose
+    /// variance per axis is `var` times one foot-position sample's, m.
+    fn slide_threshold_for_m(&self, var: f64) -> f64 {
+        let explorer = self.probe.explorer();
+        let slip_m = explorer.settings().slide.slip_displacement_m;
+        (2.0 * slip_m).max(6.0 * explorer.position_noise_m() * var.sqrt())
     }
 
     /// A put-down foot stands on ground nobody explored, with a cone along a guessed
@@ -2589,10 +2632,10 @@ impl HapticCrawl {
     /// held, with the trunk still driven off, the compact robot's margin ran out again
     /// within 3–20 ms, seven times in 0.2 s.
     fn watch_put_down(&mut self, w: &mut SlideWatch, state: &RobotState, t: f64) {
+        let (centre, rot) = foot_and_shank(&self.data, w.leg, state);
         if w.held {
             if self.margin_lost {
-                let (p, shank0) = self.watched_foot(w.leg, &w.cone, None, state);
-                w.restart(&p, shank0, t);
+                w.restart(&centre, rot, t);
                 w.held = false;
                 self.legs[w.leg.index()] = LegCommand::Stance(w.cone);
                 self.push(Event::PutDown {
@@ -2602,39 +2645,31 @@ impl HapticCrawl {
             }
             return;
         }
-        let (p, rot) = self.watched_foot(w.leg, &w.cone, w.shank0, state);
-        if t - w.t0 < PRESS_WINDOW_S {
-            w.sum += p;
-            w.n += 1;
-        }
+        let n = w.cone.normal().into_inner();
+        let radius = self.model.leg(w.leg).foot_radius.unwrap_or(0.0);
+        let p = unrolled(&centre, w.at.shank0, rot, &n, radius);
+        w.at.add(&p, t);
         // The same sample, less the roll since the foot first stood.
-        let (p_origin, _) = self.watched_foot(w.leg, &w.cone, w.shank_origin, state);
-        if t - w.t_origin < PRESS_WINDOW_S {
-            w.origin_sum += p_origin;
-            w.origin_n += 1;
-        }
+        let p_origin = unrolled(&centre, w.origin.shank0, rot, &n, radius);
+        w.origin.add(&p_origin, t);
         let a = -(-(t - w.t_last).max(0.0) / MARGIN_FILTER_S).exp_m1();
         w.ema += (p - w.ema) * a;
         // The low-pass's variance in units of a sample's (independent samples; exact for
         // uneven ticks and from its first sample on).
         w.ema_var = (1.0 - a) * (1.0 - a) * w.ema_var + a * a;
         w.t_last = t;
-        let anchor = w.sum / f64::from(w.n.max(1));
+        let anchor = w.at.mean();
         // Two tests of the displacement along the surface (a foot that settles or sinks
         // along the normal has not slid): one sample against where it stood (a fast
         // slide, found at once) and, once that is a whole window's mean, the low-passed
         // position against it (a creep, found at a fraction of the one-sample threshold).
-        let n = w.cone.normal().into_inner();
         let along = |d: Vector3<f64>| (d - n * n.dot(&d)).norm();
-        let sigma = self.probe.explorer().position_noise_m();
-        let slip_m = self.probe.explorer().settings().slide.slip_displacement_m;
-        let ema_test = (t - w.t0 >= PRESS_WINDOW_S).then(|| {
-            let var = 1.0 / f64::from(w.n.max(1)) + w.ema_var;
-            (2.0 * slip_m).max(6.0 * sigma * var.sqrt())
-        });
         let tests = [
-            Some((p - anchor, self.slid_threshold_m(w.n.max(1)))),
-            ema_test.map(|th| (w.ema - anchor, th)),
+            Some((p - anchor, self.slid_threshold_m(w.at.n))),
+            w.at.complete(t).then(|| {
+                let var = 1.0 / f64::from(w.at.n.max(1)) + w.ema_var;
+                (w.ema - anchor, self.slide_threshold_for_m(var))
+            }),
         ];
         let Some((slide, threshold_m)) =
             tests.into_iter().flatten().find(|(d, th)| along(*d) > *th)
@@ -2660,8 +2695,8 @@ impl HapticCrawl {
             // z is not taken: that is no ground a foot stands on (the foot went over an
             // edge).
             let n0 = w.first_normal;
-            let chord = p_origin - w.origin_sum / f64::from(w.origin_n.max(1));
-            let turned = (along(chord) > self.slid_threshold_m(w.origin_n.max(1)))
+            let chord = p_origin - w.origin.mean();
+            let turned = (along(chord) > self.slid_threshold_m(w.origin.n))
                 .then(|| chord.try_normalize(1e-12))
                 .flatten()
                 .and_then(|d| (n0 - d * n0.dot(&d)).try_normalize(1e-9));
@@ -2673,8 +2708,7 @@ impl HapticCrawl {
                 self.legs[w.leg.index()] = LegCommand::Stance(c);
             }
             // Measured again from here.
-            let (p, _) = self.watched_foot(w.leg, &w.cone, None, state);
-            w.restart(&p, rot, t);
+            w.restart(&centre, rot, t);
             Some(w.cone)
         };
         self.push(Event::PutDownSlid {

@@ -2,7 +2,7 @@
 //! the stance-force SOCP for 3 and 4 feet with the reused solver (exact cone), the 4-foot
 //! problems again with clarabel's default numerics explicitly (`cone_4_feet_clarabel_defaults`,
 //! the baseline for any change of `SolverNumerics::default`, today the same numerics;
-//! `HF_BENCH_NUMERICS=e,i,s,d` adds one more 4-foot run with those flags of
+//! `HF_BENCH_NUMERICS=e,i,s,d,p` adds one more 4-foot run with those flags of
 //! `SolverNumerics`, 1 or 0; `HF_BENCH_TOL=gap,feas` one with those clarabel tolerances:
 //! measured on 2026-12-23 beside a walk, `1e-6,1e-9` took 6.27 iterations per problem
 //! against the default's 7.36 and 0.86 of its time, `1e-7,1e-9` 6.75 and 0.96), the same
@@ -131,9 +131,9 @@ fn bench_socp(c: &mut Criterion) {
         4,
     ));
     if let Ok(extra) = std::env::var("HF_BENCH_NUMERICS") {
-        // Side experiments: "e,i,s,d" flags (1/0) of SolverNumerics, 4 feet.
+        // Side experiments: "e,i,s,d,p" flags (1/0) of SolverNumerics, 4 feet.
         let f: Vec<bool> = extra.split(',').map(|v| v.trim() == "1").collect();
-        if f.len() == 4 {
+        if f.len() == 5 {
             cases.push((
                 format!("cone_4_feet_numerics_{}", extra.replace(',', "")),
                 StanceForceSettings {
@@ -142,6 +142,7 @@ fn bench_socp(c: &mut Criterion) {
                         iterative_refinement: f[1],
                         static_regularization: f[2],
                         dynamic_regularization: f[3],
+                        polish: f[4],
                     },
                     ..settings(FrictionModel::Cone)
                 },

@@ -57,6 +57,23 @@
 //! kind; on the wbc bench's 64 random 4-foot problems (tilts to 0.5 rad, mu down to 0.2,
 //! lateral forces to 60 N), 20.
 //!
+//! **One active cone in closed form (least squares).** When `f0` breaks a cone, the
+//! commonest optimum has that cone alone active (on the wbc bench's 64 problems: 21 of
+//! the 44 that `f0` does not answer, and 42 % of clarabel's iterations). With only cone
+//! `k` active the optimum is the projection of foot `k`'s apex-shifted force
+//! `c = R_kᵀ f0_k - apex_k e3` onto its cone in the metric `S⁻¹`, `S = (P⁻¹)_kk`, the
+//! other feet following at no cost: a one-dimensional root for the cone's multiplier,
+//! strictly decreasing on its bracket (derived at `TickValues::with_cone_active`). For
+//! each cone `f0` breaks, most broken first, that optimum is computed; the first one
+//! that keeps every other cone and every bound satisfies the whole problem's KKT
+//! conditions (the other multipliers zero) and, the problem being convex, is its
+//! optimum: the answer, with no clarabel solve (`iterations` and `solves` 0). Else
+//! clarabel decides as below. On 600 seeded problems (the unit test
+//! `fast_paths_give_the_bounded_optimum`) the closed form answered 138, each at a cost
+//! no higher than clarabel's answer to 1e-12 relative; on the bench it took `cone_4_feet`
+//! from 57.5 µs to 38.0 µs (clarabel's defaults: 118.4 µs to 65.3 µs), one run each,
+//! idle.
+//!
 //! **Cones first, bounds when they bind (least squares).** The normal-force bounds
 //! `f_min <= n·f <= f_max` are rarely active: `f_max` (1000 N) never for a robot of these
 //! sizes, `f_min` when the wrench would unload a foot. When `f0` keeps them, the problem
@@ -68,6 +85,20 @@
 //! already breaks a bound, the bounded problem is solved directly. On the bench's
 //! problems: 10.0 iterations per 4-foot problem instead of 11.5, 9.5 per 3-foot one
 //! instead of 10.6, before the unsolved answers.
+//!
+//! **A loose relaxation, polished to the exact optimum** ([`SolverNumerics::polish`],
+//! on by default). The relaxation needs clarabel only to find which cones are active:
+//! it is solved to a duality gap of [`POLISH_TOL_GAP`] (1e-4 instead of 1e-8), and the
+//! KKT conditions of the cones it finds active are then solved exactly, by Newton's
+//! method on their multipliers (`TickValues::polish`), and verified (every multiplier
+//! positive, every other cone kept); a relaxation whose loose optimum breaks a bound
+//! goes straight to the bounded problem (solved to `tol_gap`, which alone always gives
+//! the right answer), and one whose polish is not verified is solved again to
+//! `tol_gap`. On the bench's 64 four-foot problems: 3.08 interior-point iterations per
+//! problem against 4.30 without the polish, every polish verified; on the unit test's
+//! 600 problems every polished answer costs at most 1.1e-9 relative above clarabel's
+//! answer to the bounded problem at `tol_gap` (which meets its cones only to its
+//! feasibility tolerance).
 //!
 //! **Set up once.** Per tracking mode, five clarabel solvers are built in
 //! [`StanceForceSolver::new`], with presolve and verbose off and a fixed sparsity
@@ -263,6 +294,10 @@ pub fn apex_offset(model: FrictionModel, mu: f64, force_error_n: f64, max_n: f64
 /// - **Iterative refinement** then has nothing left to correct.
 /// - **Equilibration**: the data are already scaled in N and m; it cost 1.6 more
 ///   iterations per solve (11.5 without, 13.1 with).
+/// - **Polish** ([`SolverNumerics::polish`]): the least-squares relaxation is solved to
+///   a gap of [`POLISH_TOL_GAP`] and its exact optimum computed from the active cones it
+///   finds (see the module docs); 3.08 instead of 4.30 iterations per problem on the
+///   bench's 4-foot problems.
 ///
 /// Measured by instruction count (valgrind, deterministic) on the 64 seeded 4-foot
 /// least-squares problems of the wbc bench: these numerics 947 k instructions per solve
@@ -271,7 +306,7 @@ pub fn apex_offset(model: FrictionModel, mu: f64, force_error_n: f64, max_n: f64
 /// the cost of every solution is within 2e-9 of the former formulation's (and up to 1e-6
 /// below it). `cargo bench --bench wbc` compares `stance_socp/cone_4_feet` with
 /// `cone_4_feet_clarabel_defaults` ([`SolverNumerics::clarabel_defaults`]) in one run;
-/// `HF_BENCH_NUMERICS=e,i,s,d` adds a run of another combination (of `numerics`; the
+/// `HF_BENCH_NUMERICS=e,i,s,d,p` adds a run of another combination (of `numerics`; the
 /// bench's problems are least squares).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -288,6 +323,15 @@ pub struct SolverNumerics {
     /// Dynamic regularisation of small pivots (`dynamic_regularization_enable`).
     /// Default true.
     pub dynamic_regularization: bool,
+    /// Least squares only: solve the cones-only relaxation loosely (duality gap
+    /// [`POLISH_TOL_GAP`], feasibility [`POLISH_TOL_FEAS`]) and then the KKT conditions
+    /// of the cones it finds active exactly (Newton on their multipliers, see
+    /// [`StanceForceSolver::solve`]); the answer is taken only when those conditions
+    /// are verified (every multiplier positive, every other cone kept), else the
+    /// relaxation is solved again to `tol_gap`. The answer is then the exact optimum,
+    /// not one within the solver's tolerance. Default true in [`SolverNumerics::tuned`],
+    /// false elsewhere.
+    pub polish: bool,
 }
 
 impl Default for SolverNumerics {
@@ -298,13 +342,15 @@ impl Default for SolverNumerics {
 
 impl SolverNumerics {
     /// The crate's default: exact factorisation (no static regularisation), no
-    /// refinement, no equilibration, dynamic regularisation on (see the type's docs).
+    /// refinement, no equilibration, dynamic regularisation on, the cones-only
+    /// relaxation solved loosely and polished (see the type's docs).
     pub fn tuned() -> Self {
         Self {
             equilibrate: false,
             iterative_refinement: false,
             static_regularization: false,
             dynamic_regularization: true,
+            polish: true,
         }
     }
 
@@ -317,6 +363,7 @@ impl SolverNumerics {
             iterative_refinement: true,
             static_regularization: true,
             dynamic_regularization: true,
+            polish: false,
         }
     }
 
@@ -327,6 +374,7 @@ impl SolverNumerics {
             iterative_refinement: true,
             static_regularization: true,
             dynamic_regularization: true,
+            polish: false,
         }
     }
 }
@@ -464,12 +512,16 @@ pub struct StanceForces {
     pub wrench_residual: Vector6<f64>,
     /// clarabel's status (`Solved` or `AlmostSolved`).
     pub status: SolverStatus,
-    /// Interior-point iterations (0 when a 3-foot exact request's least-norm solution was
-    /// inside the cones and bounds and no solve was needed).
+    /// Interior-point iterations (0 when no clarabel solve was needed: the unconstrained
+    /// optimum, or a 3-foot exact request's least-norm solution, inside the cones and
+    /// bounds, or a least-squares optimum with one active cone, solved in closed form).
     pub iterations: u32,
-    /// clarabel solves made for this answer: 0 when no solve was needed, 1 or 2 for the
-    /// cones-only relaxation and the bounded problem, plus any solve again that raised
-    /// a loaded foot's force-error room ([`StanceForceSettings::force_error_n`]).
+    /// clarabel solves made for this answer: 0 when no solve was needed (the cases of
+    /// `iterations` 0), else 1 to 3: the cones-only relaxation solved loosely and
+    /// polished ([`SolverNumerics::polish`]), solved again to the full tolerance when
+    /// the polish is not verified, and the bounded problem when the relaxation's optimum
+    /// breaks a bound; plus any solve again that raised a loaded foot's force-error room
+    /// ([`StanceForceSettings::force_error_n`]).
     pub solves: u32,
 }
 
@@ -524,6 +576,42 @@ const INCIDENCE: [[(usize, f64); 2]; 3] = [
     [(0, -1.0), (2, 1.0)],
     [(1, -1.0), (2, -1.0)],
 ];
+
+/// Most safeguarded Newton steps for the multiplier of the one-active-cone closed form
+/// ([`TickValues::with_cone_active`]); it converges in well under 100 from `λ = 0`
+/// (bisection alone would halve the bracket to rounding in about 60).
+const ONE_CONE_ROOT_STEPS: usize = 100;
+
+/// clarabel's duality-gap tolerance of the loose solve that [`SolverNumerics::polish`]
+/// polishes (absolute and relative). Measured on the wbc bench's 64 four-foot problems:
+/// 2.94 interior-point iterations per problem at 1e-4, 3.31 at 1e-5, 3.64 at 1e-6,
+/// against 4.30 at the default 1e-8; the polish only needs the active set.
+pub const POLISH_TOL_GAP: f64 = 1e-4;
+/// clarabel's feasibility tolerance of the loose solve ([`POLISH_TOL_GAP`]).
+pub const POLISH_TOL_FEAS: f64 = 1e-6;
+/// A cone counts as active in the loose solve when its slack's distance to the cone's
+/// surface is at most this fraction of its normal part ([`SolverNumerics::polish`]); a
+/// wrong guess is mended by the polish's rounds or rejected by its verification.
+const POLISH_ACTIVE_REL: f64 = 1e-2;
+/// Most add-or-drop rounds of the polish's active set.
+const POLISH_ROUNDS: usize = 4;
+/// Most Newton steps for the active cones' multipliers (quadratic convergence from
+/// the loose solve's multipliers takes a handful).
+const POLISH_NEWTON_STEPS: usize = 30;
+/// An active cone's `v_jᵀ D_j v_j` counts as zero below this fraction of `|v_j|²`
+/// (the force then lies on the cone's surface to about half of it, relative).
+const POLISH_RESIDUAL_REL: f64 = 1e-9;
+
+/// What [`TickValues::polish`] found.
+enum Polish {
+    /// The relaxation's exact optimum, which keeps every bound: the answer (per foot,
+    /// world, N).
+    Optimal([Vector3<f64>; 4]),
+    /// The relaxation's exact optimum breaks a bound: the bounded problem decides.
+    BreaksBounds,
+    /// Not verified: the relaxation is solved again to the full tolerance.
+    Failed,
+}
 
 /// Shortest edge, m, of a 3-foot stance solved in its internal forces; a shorter one
 /// (two contacts at one point) is solved with the rows `G f = w` instead.
@@ -740,6 +828,335 @@ impl TickValues {
                 self.t1[i].dot(f).abs() <= k && self.t2[i].dot(f).abs() <= k
             }
         }
+    }
+
+    /// The Hessian `P = (GR)ᵀ W (GR) + eps I` of the least-squares cost in the cone-frame
+    /// unknowns `g` of all four feet (12×12; a swing foot's block is `eps I` and couples
+    /// to nothing): the same values [`emit_P`] gives clarabel.
+    fn least_squares_hessian(
+        &self,
+        settings: &StanceForceSettings,
+    ) -> nalgebra::SMatrix<f64, 12, 12> {
+        let frames = frames(self);
+        let mut j = nalgebra::SMatrix::<f64, 6, 12>::zeros();
+        for i in (0..4).filter(|&i| self.stance[i]) {
+            j.fixed_view_mut::<3, 3>(0, 3 * i).copy_from(&frames[i]);
+            j.fixed_view_mut::<3, 3>(3, 3 * i)
+                .copy_from(&(self.r[i].cross_matrix() * frames[i]));
+        }
+        let w = nalgebra::SVector::<f64, 6>::from_row_slice(&settings.wrench_weights);
+        let mut wj = j;
+        for (row, &wk) in w.iter().enumerate() {
+            wj.row_mut(row).scale_mut(wk);
+        }
+        let mut p = j.transpose() * wj;
+        for k in 0..12 {
+            p[(k, k)] += settings.regularization;
+        }
+        p
+    }
+
+    /// The least-squares optimum in closed form when exactly one cone is active and no
+    /// bound (see the module docs, "One active cone"): for each cone `f0` breaks, most
+    /// broken first, the optimum with that cone alone; the first that keeps every other
+    /// cone and every bound is the optimum of the whole problem (its KKT conditions hold
+    /// with the other multipliers zero, and the problem is convex). `None` when none
+    /// does (two or more cones or a bound active), for the round cone only, or when the
+    /// data are degenerate: clarabel decides then. Per foot, world, N; zero on a swing
+    /// foot.
+    fn one_cone_optimum(&self, settings: &StanceForceSettings) -> Option<[Vector3<f64>; 4]> {
+        if settings.friction_model != FrictionModel::Cone {
+            return None;
+        }
+        let mut broken: ArrayVec<(f64, usize), 4> = (0..4)
+            .filter(|&i| self.stance[i])
+            .filter_map(|i| {
+                let f = self.f0[i];
+                let f_n = self.n[i].dot(&f);
+                let excess = (f - self.n[i] * f_n).norm() - self.mu[i] * (f_n - self.apex[i]);
+                (excess > 0.0).then_some((excess, i))
+            })
+            .collect();
+        if broken.is_empty() {
+            return None;
+        }
+        broken.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+        let chol = self.least_squares_hessian(settings).cholesky()?;
+        broken
+            .iter()
+            .find_map(|&(_, k)| self.with_cone_active(settings, &chol, k))
+    }
+
+    /// The optimum of the least-squares cost with cone `k` as its only constraint, if it
+    /// keeps every other constraint (see [`Self::one_cone_optimum`]).
+    ///
+    /// With `S = (P⁻¹)_kk` (3×3) and `c = R_kᵀ f0_k - apex_k e3` (where `f0` puts foot
+    /// `k`'s apex-shifted force, outside its cone), the cone-frame force `v = c + g_k` is
+    /// the projection of `c` onto the cone `||v_t|| <= mu v_n` in the metric `S⁻¹`. Its
+    /// KKT conditions give `v = (I + λ S D)⁻¹ c` with `D = diag(1, 1, -mu²)` and `λ >= 0`
+    /// the root of `q(λ) = vᵀ D v = 0`. With `S = L Lᵀ` and `Lᵀ D L = Q diag(b) Qᵀ`
+    /// (two `b` positive, one negative, by Sylvester's law of inertia), `β = Qᵀ L⁻¹ c`:
+    /// `q(λ) = Σ b_j β_j² / (1 + λ b_j)²`, strictly decreasing on `[0, -1/b_neg)` from
+    /// `q(0) = cᵀ D c > 0` to `-∞`, so the root is unique and a safeguarded Newton
+    /// iteration finds it. Then `v = L Q (β_j / (1 + λ b_j))`, the cone's multiplier
+    /// `y = λ (-v_t, mu² v_n)` (on the dual cone's boundary, `vᵀ y = 0`) and
+    /// `g = P⁻¹ E_k y`.
+    fn with_cone_active(
+        &self,
+        settings: &StanceForceSettings,
+        chol: &nalgebra::Cholesky<f64, nalgebra::Const<12>>,
+        k: usize,
+    ) -> Option<[Vector3<f64>; 4]> {
+        let mut e = nalgebra::SMatrix::<f64, 12, 3>::zeros();
+        e.fixed_view_mut::<3, 3>(3 * k, 0).fill_with_identity();
+        let x = chol.solve(&e);
+        let s_kk = x.fixed_view::<3, 3>(3 * k, 0).into_owned();
+        let l = (0.5 * (s_kk + s_kk.transpose())).cholesky()?.l();
+        let mu2 = self.mu[k] * self.mu[k];
+        let d = nalgebra::Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -mu2));
+        let eig = (l.transpose() * d * l).symmetric_eigen();
+        let c = Vector3::new(
+            self.t1[k].dot(&self.f0[k]),
+            self.t2[k].dot(&self.f0[k]),
+            self.n[k].dot(&self.f0[k]) - self.apex[k],
+        );
+        let beta = eig.eigenvectors.transpose() * l.solve_lower_triangular(&c)?;
+        let b = eig.eigenvalues;
+        let negative: ArrayVec<usize, 3> = (0..3).filter(|&j| b[j] < 0.0).collect();
+        let &[neg] = negative.as_slice() else {
+            return None;
+        };
+        if (0..3).any(|j| j != neg && b[j] <= 0.0) {
+            return None;
+        }
+        // q and its derivative at λ.
+        let q = |lam: f64| {
+            (0..3).fold((0.0, 0.0), |(q, dq), j| {
+                let den = 1.0 + lam * b[j];
+                let t = b[j] * beta[j] * beta[j] / (den * den);
+                (q + t, dq - 2.0 * t * b[j] / den)
+            })
+        };
+        if q(0.0).0 <= 0.0 {
+            // c in the cone's negative (polar side): the projection is the apex.
+            return None;
+        }
+        let (mut lo, mut hi) = (0.0, -1.0 / b[neg]);
+        let mut lam = 0.0;
+        let mut converged = false;
+        for _ in 0..ONE_CONE_ROOT_STEPS {
+            let (qv, dq) = q(lam);
+            if qv > 0.0 {
+                lo = lam;
+            } else {
+                hi = lam;
+            }
+            let mut next = lam - qv / dq;
+            if !(next > lo && next < hi) {
+                next = 0.5 * (lo + hi);
+            }
+            if (next - lam).abs() <= 4.0 * f64::EPSILON * next.abs() || hi - lo <= 0.0 {
+                lam = next;
+                converged = true;
+                break;
+            }
+            lam = next;
+        }
+        if !converged || !lam.is_finite() {
+            return None;
+        }
+        let u = Vector3::from_fn(|j, _| beta[j] / (1.0 + lam * b[j]));
+        let v = l * (eig.eigenvectors * u);
+        if v.z <= 0.0 || !v.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        let y = Vector3::new(-v.x, -v.y, mu2 * v.z) * lam;
+        let g = x * y;
+        let frames = frames(self);
+        let f: [Vector3<f64>; 4] = std::array::from_fn(|i| {
+            if self.stance[i] {
+                self.f0[i] + frames[i] * g.fixed_rows::<3>(3 * i)
+            } else {
+                Vector3::zeros()
+            }
+        });
+        let keeps = (0..4).filter(|&i| self.stance[i]).all(|i| {
+            let f_n = self.n[i].dot(&f[i]);
+            bound_violation(settings.min_normal_force_n, self.hi[i], f_n) <= 0.0
+                && (i == k || self.inside_cone(settings, i, &f[i], self.apex[i]))
+                && f[i].iter().all(|c| c.is_finite())
+        });
+        keeps.then_some(f)
+    }
+
+    /// The exact optimum of the cones-only least-squares relaxation from a loose solve of
+    /// it (`feet` its columns' feet, `z` and `s` clarabel's dual and slack, three rows
+    /// per foot, scalar first: `s = (mu v_n, v_t)` for the apex-shifted cone-frame force
+    /// `v`). A cone is taken as active when its slack lies within [`POLISH_ACTIVE_REL`]
+    /// of the cone's surface, relative to its normal part, with the multiplier
+    /// `λ = z_0 / s_0` (from `z = λ (...)`, see [`Self::with_cone_active`]) as the start.
+    /// For the active set `A`, `v = c - P⁻¹ E_A y_A` with `y_j = λ_j (-v_t, mu² v_n)`,
+    /// i.e. `(I + P⁻¹ Λ D) v = c` (12×12; every foot's `v`, the inactive ones follow at
+    /// no cost), and Newton's method solves `v_jᵀ D_j v_j = 0` for the `λ_j`. A negative
+    /// multiplier leaves the set, a broken cone outside it joins it, and the solve is
+    /// repeated (at most [`POLISH_ROUNDS`] times). Verified: every multiplier positive,
+    /// every active force on its cone's surface with a positive normal part, every other
+    /// cone kept; then the KKT conditions hold and, the problem being convex, it is the
+    /// optimum.
+    fn polish(
+        &self,
+        settings: &StanceForceSettings,
+        feet: &[usize],
+        z: &[f64],
+        s: &[f64],
+    ) -> Polish {
+        if settings.friction_model != FrictionModel::Cone {
+            return Polish::Failed;
+        }
+        let Some(chol) = self.least_squares_hessian(settings).cholesky() else {
+            return Polish::Failed;
+        };
+        let pinv = chol.inverse();
+        let mut c = nalgebra::SVector::<f64, 12>::zeros();
+        for i in (0..4).filter(|&i| self.stance[i]) {
+            c[3 * i] = self.t1[i].dot(&self.f0[i]);
+            c[3 * i + 1] = self.t2[i].dot(&self.f0[i]);
+            c[3 * i + 2] = self.n[i].dot(&self.f0[i]) - self.apex[i];
+        }
+        let mut active = [false; 4];
+        let mut lam = [0.0; 4];
+        for (k, &i) in feet.iter().enumerate() {
+            let (Some(&s0), Some(&s1), Some(&s2), Some(&z0)) = (
+                s.get(3 * k),
+                s.get(3 * k + 1),
+                s.get(3 * k + 2),
+                z.get(3 * k),
+            ) else {
+                return Polish::Failed;
+            };
+            if self.stance[i] && s0 > 0.0 && s0 - s1.hypot(s2) <= POLISH_ACTIVE_REL * s0 {
+                active[i] = true;
+                lam[i] = (z0 / s0).max(0.0);
+            }
+        }
+        for _ in 0..POLISH_ROUNDS {
+            let Some((v, solved)) = self.active_cone_newton(&pinv, &c, &active, &lam) else {
+                return Polish::Failed;
+            };
+            lam = solved;
+            // A negative multiplier: that cone is not active.
+            let dropped = (0..4)
+                .filter(|&i| active[i] && lam[i] < 0.0)
+                .min_by(|&a, &b| lam[a].total_cmp(&lam[b]));
+            if let Some(j) = dropped {
+                active[j] = false;
+                lam[j] = 0.0;
+                continue;
+            }
+            // A broken cone outside the set: it is active.
+            let excess = |i: usize| {
+                let vi = v.fixed_rows::<3>(3 * i);
+                vi[0].hypot(vi[1]) - self.mu[i] * vi[2]
+            };
+            let broken = (0..4)
+                .filter(|&i| self.stance[i] && !active[i] && excess(i) > 0.0)
+                .max_by(|&a, &b| excess(a).total_cmp(&excess(b)));
+            if let Some(j) = broken {
+                active[j] = true;
+                lam[j] = 0.0;
+                continue;
+            }
+            if (0..4).any(|i| active[i] && v[3 * i + 2] <= 0.0) {
+                return Polish::Failed;
+            }
+            let frames = frames(self);
+            let f: [Vector3<f64>; 4] = std::array::from_fn(|i| {
+                if self.stance[i] {
+                    frames[i]
+                        * (v.fixed_rows::<3>(3 * i).into_owned()
+                            + Vector3::new(0.0, 0.0, self.apex[i]))
+                } else {
+                    Vector3::zeros()
+                }
+            });
+            if !f.iter().all(|x| x.iter().all(|c| c.is_finite())) {
+                return Polish::Failed;
+            }
+            let keeps = (0..4).filter(|&i| self.stance[i]).all(|i| {
+                bound_violation(
+                    settings.min_normal_force_n,
+                    self.hi[i],
+                    self.n[i].dot(&f[i]),
+                ) <= 0.0
+            });
+            return if keeps {
+                Polish::Optimal(f)
+            } else {
+                Polish::BreaksBounds
+            };
+        }
+        Polish::Failed
+    }
+
+    /// Newton's method for the multipliers `λ` of the active cones (see [`Self::polish`]),
+    /// from `lam`: the apex-shifted cone-frame forces `v` of every foot (3 rows per foot)
+    /// and the multipliers, once every active cone's `v_jᵀ D_j v_j` is zero to
+    /// [`POLISH_RESIDUAL_REL`] of `|v_j|²`; `None` without convergence in
+    /// [`POLISH_NEWTON_STEPS`] steps or for a singular system.
+    fn active_cone_newton(
+        &self,
+        pinv: &nalgebra::SMatrix<f64, 12, 12>,
+        c: &nalgebra::SVector<f64, 12>,
+        active: &[bool; 4],
+        lam: &[f64; 4],
+    ) -> Option<(nalgebra::SVector<f64, 12>, [f64; 4])> {
+        let mut lam = *lam;
+        let d = |i: usize| Vector3::new(1.0, 1.0, -self.mu[i] * self.mu[i]);
+        for _ in 0..POLISH_NEWTON_STEPS {
+            // M = I + P⁻¹ Λ D: the columns of P⁻¹ scaled by λ_i D_i.
+            let mut m = *pinv;
+            for col in 0..12 {
+                let i = col / 3;
+                let scale = if active[i] {
+                    lam[i] * d(i)[col % 3]
+                } else {
+                    0.0
+                };
+                m.column_mut(col).scale_mut(scale);
+                m[(col, col)] += 1.0;
+            }
+            let lu = m.lu();
+            let v = lu.solve(c)?;
+            let mut f = nalgebra::Vector4::<f64>::zeros();
+            let mut done = true;
+            for i in (0..4).filter(|&i| active[i]) {
+                let vi = v.fixed_rows::<3>(3 * i);
+                f[i] = vi.dot(&vi.component_mul(&d(i)));
+                done &= f[i].abs() <= POLISH_RESIDUAL_REL * vi.norm_squared();
+            }
+            if done {
+                return Some((v, lam));
+            }
+            // J_ji = 2 v_jᵀ D_j (dv/dλ_i)_j, dv/dλ_i = -M⁻¹ P⁻¹ E_i D_i v_i.
+            let mut jac = nalgebra::Matrix4::<f64>::identity();
+            for i in (0..4).filter(|&i| active[i]) {
+                let dv_i = v.fixed_rows::<3>(3 * i).component_mul(&d(i));
+                let rhs = -(pinv.fixed_columns::<3>(3 * i) * dv_i);
+                let dv = lu.solve(&rhs)?;
+                for j in (0..4).filter(|&j| active[j]) {
+                    let vj = v.fixed_rows::<3>(3 * j).component_mul(&d(j));
+                    jac[(j, i)] = 2.0 * vj.dot(&dv.fixed_rows::<3>(3 * j));
+                }
+            }
+            let step = jac.lu().solve(&(-f))?;
+            for i in (0..4).filter(|&i| active[i]) {
+                lam[i] += step[i];
+            }
+            if !lam.iter().all(|l| l.is_finite()) {
+                return None;
+            }
+        }
+        None
     }
 
     /// Foot `k`'s (position in the 3-foot problem) force change for the internal-force
@@ -1309,6 +1726,10 @@ pub struct StanceForceSolver {
     /// the bounds (a relaxation's optimum that is feasible for the original is optimal
     /// for it), else the bounded variant is solved too.
     relaxed: Vec<Qp>,
+    /// The same relaxations with clarabel's tolerances loosened to [`POLISH_TOL_GAP`]
+    /// and [`POLISH_TOL_FEAS`], whose answers are polished
+    /// ([`SolverNumerics::polish`]; empty when it is off).
+    relaxed_loose: Vec<Qp>,
     exact: Vec<Qp>,
     /// Per leg, a cap of its normal force below the settings' bound, N (infinite: none).
     leg_max_normal_force_n: [f64; 4],
@@ -1331,10 +1752,26 @@ impl StanceForceSolver {
         let least_squares = variants(Form::LeastSquares, Form::LeastSquares, true)?;
         let relaxed = variants(Form::LeastSquares, Form::LeastSquares, false)?;
         let exact = variants(Form::ExactRows, Form::ExactInternal, true)?;
+        let relaxed_loose =
+            if settings.numerics.polish && settings.friction_model == FrictionModel::Cone {
+                let loose = StanceForceSettings {
+                    tol_gap: POLISH_TOL_GAP.max(settings.tol_gap),
+                    tol_feas: POLISH_TOL_FEAS.max(settings.tol_feas),
+                    ..settings.clone()
+                };
+                let mut v = vec![Qp::new(&loose, Form::LeastSquares, &[0, 1, 2, 3], false)?];
+                for j in 0..4 {
+                    v.push(Qp::new(&loose, Form::LeastSquares, &three_feet(j), false)?);
+                }
+                v
+            } else {
+                Vec::new()
+            };
         Ok(Self {
             settings,
             least_squares,
             relaxed,
+            relaxed_loose,
             exact,
             leg_max_normal_force_n: [f64::INFINITY; 4],
         })
@@ -1380,8 +1817,10 @@ impl StanceForceSolver {
     /// Solves one tick's problem. Allocates nothing. A least-squares problem whose
     /// unconstrained optimum, or a 3-foot exact request whose least-norm solution, lies
     /// inside the cones and bounds (see the module docs) is answered with it, without a
-    /// clarabel solve (`iterations` 0, status `Solved`); a least-squares problem is
-    /// solved with its cones alone first when that optimum keeps the bounds.
+    /// clarabel solve (`iterations` 0, status `Solved`); so is a least-squares problem
+    /// whose optimum has exactly one active cone and no active bound, in closed form;
+    /// else a least-squares problem is solved with its cones alone first when the
+    /// unconstrained optimum keeps the bounds.
     ///
     /// # Errors
     /// [`WbcError::NonFinite`] for bad input; [`WbcError::NoStanceFoot`];
@@ -1521,10 +1960,56 @@ impl StanceForceSolver {
             // solve (exact, where the solver's answer would differ by its tolerance).
             return Ok(v.unsolved_answer());
         }
+        if tracking == Tracking::LeastSquares
+            && let Some(raw) = v.one_cone_optimum(&self.settings)
+            && let Ok(answer) = polished(
+                &self.settings,
+                &v,
+                tracking,
+                SolverStatus::Solved,
+                0,
+                0,
+                &raw,
+            )
+        {
+            // Exactly one cone active: its closed form (no clarabel solve).
+            return Ok(answer);
+        }
         let variant = swing.map_or(0, |j| 1 + j);
         let mut relaxed_iterations = 0;
         let mut relaxed_solves = 0;
-        if tracking == Tracking::LeastSquares && v.f0_within_bounds(&self.settings) {
+        let mut bounds_break = false;
+        if tracking == Tracking::LeastSquares
+            && v.f0_within_bounds(&self.settings)
+            && let Some(loose) = self.relaxed_loose.get_mut(variant)
+        {
+            // The cones alone, solved loosely and polished to their exact optimum.
+            let (status, iterations) = loose.solve(&self.settings, &v)?;
+            if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+                && !loose.keeps_bounds(&self.settings, &v)
+            {
+                // The relaxation's optimum breaks a bound (a wrong call only costs time:
+                // the bounded problem below is the whole problem).
+                bounds_break = true;
+            } else if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+                let sol = &loose.solver.solution;
+                match v.polish(&self.settings, &loose.feet, &sol.z, &sol.s) {
+                    Polish::Optimal(raw) => {
+                        if let Ok(answer) =
+                            polished(&self.settings, &v, tracking, status, iterations, 1, &raw)
+                        {
+                            return Ok(answer);
+                        }
+                    }
+                    Polish::BreaksBounds => bounds_break = true,
+                    Polish::Failed => {}
+                }
+            }
+            relaxed_iterations = iterations;
+            relaxed_solves = 1;
+        }
+        if tracking == Tracking::LeastSquares && !bounds_break && v.f0_within_bounds(&self.settings)
+        {
             // The cones alone first, when the unconstrained optimum keeps the bounds (else
             // they are likely active): their optimum is the answer when it keeps them too.
             let relaxed = &mut self.relaxed[variant];
@@ -1532,10 +2017,18 @@ impl StanceForceSolver {
             if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
                 && relaxed.keeps_bounds(&self.settings, &v)
             {
-                return finish(&self.settings, relaxed, &v, tracking, status, iterations, 1);
+                return finish(
+                    &self.settings,
+                    relaxed,
+                    &v,
+                    tracking,
+                    status,
+                    relaxed_iterations + iterations,
+                    relaxed_solves + 1,
+                );
             }
-            relaxed_iterations = iterations;
-            relaxed_solves = 1;
+            relaxed_iterations += iterations;
+            relaxed_solves += 1;
         }
         let qp = match (tracking, swing) {
             (Tracking::LeastSquares, _) => &mut self.least_squares[variant],
@@ -1596,13 +2089,30 @@ fn finish(
     solves: u32,
 ) -> Result<StanceForces> {
     solved(status)?;
+    let mut raw = [Vector3::zeros(); 4];
+    for (k, &i) in qp.feet.iter().enumerate() {
+        if v.stance[i] {
+            raw[i] = qp.force(k, i, v);
+        }
+    }
+    polished(settings, v, tracking, status, iterations, solves, &raw)
+}
+
+/// The answer of solved forces `raw` (world, N, per foot; a swing foot's is ignored):
+/// each force polished into its cone and bounds, the post-check applied.
+fn polished(
+    settings: &StanceForceSettings,
+    v: &TickValues,
+    tracking: Tracking,
+    status: SolverStatus,
+    iterations: u32,
+    solves: u32,
+    raw: &[Vector3<f64>; 4],
+) -> Result<StanceForces> {
     let mut f_W = [Vector3::zeros(); 4];
     let mut violation: f64 = 0.0;
-    for (k, &i) in qp.feet.iter().enumerate() {
-        if !v.stance[i] {
-            continue;
-        }
-        let f = qp.force(k, i, v);
+    for i in (0..4).filter(|&i| v.stance[i]) {
+        let f = raw[i];
         if !f.iter().all(|c| c.is_finite()) {
             return Err(WbcError::SolverFailed { status });
         }
@@ -1676,7 +2186,9 @@ mod tests {
     }
 
     /// The answer of `solve` (the unconstrained optimum when it is feasible, else the
-    /// cones-only relaxation when its optimum keeps the bounds, else the bounded problem)
+    /// one-active-cone closed form when its optimum keeps every other constraint, else
+    /// the cones-only relaxation when its optimum keeps the bounds, else the bounded
+    /// problem)
     /// equals the bounded problem's own optimum: on 600 seeded least-squares problems with
     /// 3 and 4 feet, tilts to 0.5 rad, mu 0.2–1.0 and a floor of 1 or 30 N (so that the
     /// lower bound is often active), every answer has the bounded optimum's cost (to 1e-6
@@ -1685,7 +2197,8 @@ mod tests {
     #[test]
     fn fast_paths_give_the_bounded_optimum() {
         let mut rng = Lcg(7);
-        let mut paths = [0usize; 3];
+        let mut paths = [0usize; 4];
+        let mut worst_relaxed = f64::NEG_INFINITY;
         for case in 0..600 {
             let settings = StanceForceSettings {
                 cone_mode: ConeMode::Nominal,
@@ -1790,13 +2303,45 @@ mod tests {
             let f0_feasible = v.f0_is_feasible(&settings);
             paths[if f0_feasible {
                 0
-            } else if fast.iterations < iterations + 1 && v.f0_within_bounds(&settings) {
+            } else if fast.solves == 0 {
+                // The one-active-cone closed form: exactly one cone holds the force on
+                // its surface, the others and every bound have room.
+                let on_surface = (0..4)
+                    .filter(|&i| v.stance[i])
+                    .filter(|&i| {
+                        let f = fast.f_W[i];
+                        let f_n = v.n[i].dot(&f);
+                        let gap = v.mu[i] * f_n - (f - v.n[i] * f_n).norm();
+                        gap <= 1e-9 * f.norm().max(1.0)
+                    })
+                    .count();
+                assert_eq!(
+                    on_surface, 1,
+                    "case {case}: closed form with {on_surface} active"
+                );
+                // The closed form is the exact optimum: clarabel's (feasible, polished)
+                // answer costs no less, to rounding.
+                assert!(
+                    jf <= jb * (1.0 + 1e-12),
+                    "case {case}: closed form {jf} above clarabel's {jb}"
+                );
                 1
-            } else {
+            } else if fast.iterations < iterations + 1 && v.f0_within_bounds(&settings) {
+                // The cones-only relaxation (polished to its exact optimum by default):
+                // no costlier than clarabel's answer to the bounded problem.
+                worst_relaxed = worst_relaxed.max((jf - jb) / jb.max(1e-12));
                 2
+            } else {
+                3
             }] += 1;
         }
-        println!("unsolved, relaxed, bounded: {paths:?}");
+        println!(
+            "unsolved, one cone, relaxed, bounded: {paths:?}; relaxed answers' cost at most \
+             {worst_relaxed:.1e} relative above clarabel's bounded one"
+        );
+        // Measured 1.1e-9: clarabel's answer meets its cones to its feasibility tolerance
+        // only, which can buy it that little cost.
+        assert!(worst_relaxed <= 1e-8, "{worst_relaxed}");
         assert!(paths.iter().all(|&p| p > 0), "{paths:?}");
     }
 }

@@ -44,8 +44,9 @@ pub mod world;
 
 pub use error::SimError;
 pub use exploration::{
-    ExplorationResult, ProbeSite, TrialSettings, TrialSpec, run_exploration_trial,
-    run_exploration_trial_observed, run_trials, sim_explorer_settings,
+    ExplorationResult, ProbeSite, TrialApproach, TrialSettings, TrialSpec, run_exploration_trial,
+    run_exploration_trial_observed, run_explorations_from_one_approach, run_trials,
+    sim_explorer_settings,
 };
 pub use faults::FaultSettings;
 pub use observe::{SimObserver, TickView};

@@ -35,7 +35,8 @@
 
 use nalgebra::{SVector, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::{
-    ColliderHandle, Group, InteractionGroups, InteractionTestMode, PhysicsWorld, SpringCoefficients,
+    ColliderHandle, CollisionPipeline, Group, InteractionGroups, InteractionTestMode,
+    PhysicsPipeline, PhysicsWorld, SpringCoefficients,
 };
 use rapier3d_f64::utils::OrthonormalBasis;
 use serde::{Deserialize, Serialize};
@@ -402,6 +403,49 @@ impl std::fmt::Debug for SimWorld {
             .field("tiles", &self.terrain.tiles().len())
             .field("settings", &self.settings)
             .finish()
+    }
+}
+
+/// A copy of the world that continues exactly as the original would: stepped with the same
+/// torques, it gives the same states, contacts, sensor samples (the noise generator is
+/// copied) and record, to the bit. rapier's state is copied (bodies, colliders, joints,
+/// islands, broad and narrow phase with the contacts' warm-start impulses, CCD); its
+/// pipelines are workspace between steps and start afresh (`tests/shared_approach.rs`
+/// checks that a trial continued from a copy equals the trial run alone).
+impl Clone for SimWorld {
+    fn clone(&self) -> Self {
+        let p = &self.physics;
+        let physics = PhysicsWorld {
+            gravity: p.gravity,
+            integration_parameters: p.integration_parameters,
+            physics_pipeline: PhysicsPipeline::new(),
+            collision_pipeline: CollisionPipeline::new(),
+            islands: p.islands.clone(),
+            broad_phase: p.broad_phase.clone(),
+            narrow_phase: p.narrow_phase.clone(),
+            bodies: p.bodies.clone(),
+            colliders: p.colliders.clone(),
+            impulse_joints: p.impulse_joints.clone(),
+            multibody_joints: p.multibody_joints.clone(),
+            soft_bodies: p.soft_bodies.clone(),
+            ccd_solver: p.ccd_solver.clone(),
+        };
+        Self {
+            physics,
+            settings: self.settings.clone(),
+            model: self.model.clone(),
+            data: self.data.clone(),
+            terrain: self.terrain.clone(),
+            terrain_colliders: self.terrain_colliders.clone(),
+            robot: self.robot.clone(),
+            noise: self.noise.clone(),
+            tau: self.tau,
+            trunk_force_W: self.trunk_force_W,
+            steps: self.steps,
+            ticks: self.ticks,
+            truth: self.truth,
+            record: self.record.clone(),
+        }
     }
 }
 

@@ -390,6 +390,34 @@ impl Controller {
         })
     }
 
+    /// A copy that continues exactly as this controller would: the same kinematics, last
+    /// state, last output, last good command, torque limits and per-leg normal-force caps,
+    /// with the SOCP solver built afresh from its settings (clarabel's solvers cannot be
+    /// copied; each tick's solve sets all of their data, so a fresh solver answers as the
+    /// used one does).
+    ///
+    /// # Errors
+    /// The errors of [`StanceForceSolver::new`] and
+    /// [`StanceForceSolver::set_leg_max_normal_force`] (none for settings this controller
+    /// was built with).
+    pub fn try_clone(&self) -> Result<Self> {
+        let mut solver = StanceForceSolver::new(self.solver.settings().clone())?;
+        for leg in Leg::ALL {
+            solver.set_leg_max_normal_force(leg, self.solver.leg_max_normal_force(leg))?;
+        }
+        Ok(Self {
+            model: self.model.clone(),
+            data: self.data.clone(),
+            solver,
+            settings: self.settings.clone(),
+            tau_max: self.tau_max,
+            limited_legs: self.limited_legs,
+            last_good: self.last_good,
+            output: self.output.clone(),
+            state: self.state,
+        })
+    }
+
     /// The robot model.
     pub fn model(&self) -> &RobotModel {
         &self.model

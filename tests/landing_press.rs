@@ -193,13 +193,33 @@ fn flat_patch(mu: f64) -> TileSpec {
     }
 }
 
-/// LH's presses among `events`: (displacement, threshold), m.
+/// LH's presses among `events` where it stands (not the one at the far end of its roll
+/// path): (displacement, threshold), m.
 fn lh_presses(events: &[Event]) -> Vec<(f64, f64)> {
     events
         .iter()
         .filter_map(|e| match e {
             Event::Pressed {
                 leg: Leg::LeftHind,
+                ahead: false,
+                displacement_m,
+                threshold_m,
+                ..
+            } => Some((*displacement_m, *threshold_m)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// LH's presses at the far end of its roll path among `events`: (displacement,
+/// threshold), m.
+fn lh_ahead_presses(events: &[Event]) -> Vec<(f64, f64)> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Pressed {
+                leg: Leg::LeftHind,
+                ahead: true,
                 displacement_m,
                 threshold_m,
                 ..
@@ -211,11 +231,15 @@ fn lh_presses(events: &[Event]) -> Vec<(f64, f64)> {
 
 /// A flat patch slipperier than the cone says (fixed cone mu 0.9 on mu 0.3, a raised block
 /// 1 cm high): a vertical press could not tell, the press's tangential part (0.8 of the
-/// shrunk cone, outward) slides the foot and the foothold is rejected.
+/// shrunk cone) slides the foot and the foothold is rejected.
 #[test]
 fn a_flat_foothold_slipperier_than_its_cone_is_rejected_by_the_press() {
     let (events, _) = first_step_on(LandingPress::All, flat_patch(0.3));
-    let pressed = lh_presses(&events);
+    // The first press, at the roll path's far end, already slides it.
+    let pressed: Vec<_> = lh_ahead_presses(&events)
+        .into_iter()
+        .chain(lh_presses(&events))
+        .collect();
     println!("presses of LH on the flat patch: {pressed:?}");
     let &(d, thr) = pressed.first().expect("the landing was not pressed");
     assert!(d > thr, "displacement {d} m within the threshold {thr} m");
@@ -285,12 +309,19 @@ fn a_foot_on_a_step_corner_is_rejected_by_the_reversed_press() {
             );
         }
     }
+    let ahead = lh_ahead_presses(&events);
+    println!("LH's press ahead of the step: {ahead:?}");
+    assert!(
+        ahead.len() == 1 && ahead[0].0 <= ahead[0].1,
+        "the press at the roll's far end, away from the step, did not hold: {ahead:?}"
+    );
     let presses: Vec<_> = events
         .iter()
         .filter_map(|e| match e {
             Event::Pressed {
                 leg: Leg::LeftHind,
                 reversed,
+                ahead: false,
                 displacement_m,
                 threshold_m,
                 ..
@@ -316,4 +347,99 @@ fn a_foot_on_a_step_corner_is_rejected_by_the_reversed_press() {
                 && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))),
         "no SlidUnderLoad rejection: {events:?}"
     );
+}
+
+/// A raised block of mu 0.9 under LH's first landing, 2 cm high, its front edge `x_edge`
+/// (m) and the flat ground beyond it.
+fn block_to(x_edge: f64) -> TileSpec {
+    TileSpec {
+        center_xy_m: [0.5 * (x_edge - 0.45), 0.22],
+        size_xy_m: [x_edge + 0.45, 0.3],
+        center_height_m: 0.02,
+        inclination_rad: 0.0,
+        direction_rad: 0.0,
+        mu: 0.9,
+    }
+}
+
+/// LH's first step lands 4 mm behind the front edge of a 2 cm step down (a tile that sank
+/// after its exploration, its neighbour not: the crate's robot, sinking 0.2, seed 0 at
+/// 12507a0). The landing there and both presses see a flat patch; the stance's roll
+/// (about 1 cm forward on this robot) would carry the sphere over the corner. The foot
+/// lands first at the roll path's far end, on the corner, and the press there, against
+/// the roll, slides it off: the foothold is rejected before the foot stands.
+#[test]
+fn a_roll_path_over_a_step_down_is_rejected_by_the_press_ahead() {
+    let x_edge = -0.261 + 0.004;
+    let (events, _) = first_step_on_tiles(LandingPress::All, vec![block_to(x_edge)]);
+    for e in &events {
+        if let Event::FootholdDecided(r) = e {
+            println!(
+                "{:?} {:?} at {:?} {:?}",
+                r.leg, r.decision, r.position_W, r.reason
+            );
+        }
+    }
+    let ahead = lh_ahead_presses(&events);
+    println!("LH's press at the roll's far end: {ahead:?}");
+    let &(d, thr) = ahead.first().expect("no press at the roll path's far end");
+    assert!(d > thr, "displacement {d} m within the threshold {thr} m");
+    assert!(
+        lh_presses(&events).is_empty(),
+        "pressed where it stands after the press ahead slid"
+    );
+    assert!(
+        events.iter().any(|e| matches!(e,
+            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
+                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))),
+        "no SlidUnderLoad rejection: {events:?}"
+    );
+    assert!(
+        !events.iter().any(|e| matches!(
+            e,
+            Event::StepDone {
+                leg: Leg::LeftHind,
+                ..
+            }
+        )),
+        "LH stood by the step"
+    );
+}
+
+/// The same landing with the block reaching 15 cm further: the press at the roll's far end
+/// holds, the foot steps back, is pressed both ways where it stands, and stands there
+/// (so the test above fails without the step).
+#[test]
+fn a_roll_path_on_the_block_passes_the_press_ahead() {
+    let (events, slip) = first_step_on_tiles(LandingPress::All, vec![block_to(-0.11)]);
+    let ahead = lh_ahead_presses(&events);
+    let presses = lh_presses(&events);
+    println!("LH's presses: ahead {ahead:?}, where it stands {presses:?}, stance slip {slip} m");
+    assert!(
+        ahead.len() == 1 && ahead[0].0 <= ahead[0].1,
+        "the press ahead did not hold: {ahead:?}"
+    );
+    assert_eq!(presses.len(), 2, "not pressed both ways: {presses:?}");
+    for &(d, thr) in &presses {
+        assert!(d <= thr, "displacement {d} m beyond the threshold {thr} m");
+    }
+    let ahead_at = events
+        .iter()
+        .position(|e| matches!(e, Event::Pressed { ahead: true, .. }));
+    let first_at = events
+        .iter()
+        .position(|e| matches!(e, Event::Pressed { ahead: false, .. }));
+    assert!(
+        ahead_at < first_at,
+        "the press ahead came after: {events:?}"
+    );
+    let stood = events.iter().find_map(|e| match e {
+        Event::FootholdDecided(r) if r.leg == Leg::LeftHind && r.reason.is_none() => {
+            Some(r.position_W)
+        }
+        _ => None,
+    });
+    let stood = stood.expect("LH did not stand");
+    println!("LH stood at {stood:?}");
+    assert!(slip <= 1e-3, "LH slid {slip} m in stance");
 }

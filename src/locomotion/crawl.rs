@@ -336,13 +336,17 @@ pub enum Event {
         /// The outcome.
         outcome: SlideOutcome,
     },
-    /// One of a landed foot's two press tests ended (before the second, before the foot
-    /// stands, or before its foothold is rejected as [`RejectReason::SlidUnderLoad`]).
+    /// One of a landed foot's press tests ended (at the far end of its roll path, then
+    /// twice where it stands; before the next, before the foot stands, or before its
+    /// foothold is rejected as [`RejectReason::SlidUnderLoad`]).
     Pressed {
         /// The leg.
         leg: Leg,
         /// Whether it was the second press (its tangential part the first's reversed).
         reversed: bool,
+        /// Whether it was the press at the far end of the stance's roll path, before the
+        /// foot steps back to where it stands ([`HapticCrawl::stance_roll`]).
+        ahead: bool,
         /// The normal force of the press, N.
         force_n: f64,
         /// The foot's displacement along the surface under the press, m.
@@ -499,8 +503,10 @@ impl Landing {
 enum AfterSwing {
     Probe(Vector3<f64>),
     /// Land for this purpose; the foot centre is expected to stop at this point of the
-    /// foothold's plane (world, m; `None`: no check, a fixed cone).
-    Land(Landing, Option<Vector3<f64>>),
+    /// foothold's plane (world, m; `None`: no check, a fixed cone). With the third field
+    /// the landing is at the far end of the stance's roll path, and after its press the
+    /// foot steps to land under that aim (world, m) where it stands.
+    Land(Landing, Option<Vector3<f64>>, Option<Vector3<f64>>),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -537,10 +543,14 @@ enum Phase {
         start: Vector3<f64>,
         purpose: Landing,
         expected: Option<Vector3<f64>>,
+        /// The aim (world, m) under which the foot lands to stand, when this landing is at
+        /// the far end of the roll path.
+        stand: Option<Vector3<f64>>,
     },
-    /// The landed foot presses into its foothold before it stands, twice, with opposite
-    /// tangential parts: a foot that moves along the surface under either load is not on
-    /// the explored patch.
+    /// The landed foot presses into its foothold before it stands: once at the far end of
+    /// its roll path along the roll, then twice where it stands, with opposite tangential
+    /// parts. A foot that moves along the surface under any of these loads is not on the
+    /// explored patch.
     Press(Press),
     /// A lifted foot descends where it is until contact, then stands with `cone`; then
     /// the step resumes (`resume`) or the walk stops (with the pending stop's reason).
@@ -612,6 +622,13 @@ fn rolled(
     radius_m: f64,
 ) -> Vector3<f64> {
     (r * r0.inverse()).scaled_axis().cross(n) * radius_m
+}
+
+/// The displacement along a plane of normal `n` (world, unit, not horizontal) whose
+/// horizontal part is `dxy` (world, m).
+fn along_plane(n: &Vector3<f64>, dxy: nalgebra::Vector2<f64>) -> Vector3<f64> {
+    let dz = -(n.x * dxy.x + n.y * dxy.y) / n.z.max(1e-9);
+    Vector3::new(dxy.x, dxy.y, dz)
 }
 
 /// `leg`'s foot centre (world, m) and its shank's orientation (world; `None` without
@@ -751,8 +768,8 @@ struct Press {
     normal: Vector3<f64>,
     /// The force the foot applies to the ground at the end of the ramp, world, N.
     force_W: Vector3<f64>,
-    /// Whether this is the second press, whose tangential part is the first's reversed.
-    reversed: bool,
+    /// Which of the landing's presses this is.
+    kind: PressKind,
     /// Its part along the normal, N.
     force_n: f64,
     /// The foot body's orientation (the knee joint's frame) at the press's first sample.
@@ -771,7 +788,7 @@ struct Press {
 /// The press test's timing, s: the force ramps from a tenth to its full value over
 /// `PRESS_RAMP_S`, then holds for `PRESS_HOLD_S`; the start window is the first
 /// `PRESS_WINDOW_S` (the foot nearly unloaded), the end window the hold's second half.
-/// About a third of a second per press, two presses per explored landing: the ramp is slow against the leg's
+/// About a third of a second per press, three presses per explored landing: the ramp is slow against the leg's
 /// dynamics (the landing's own transient has passed in the start window's 50 ms at the
 /// swing's 1500 N/m on a ~1 kg leg, time constant ~25 ms).
 impl Press {
@@ -785,6 +802,23 @@ impl Press {
         let d = p - self.start_mean();
         (d - self.normal * self.normal.dot(&d)).norm()
     }
+}
+
+/// Which of a landing's presses ([`Press`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum PressKind {
+    /// At the far end of the stance's roll path, its tangential part along the roll: the
+    /// foot then steps to land under the aim `stand` (world, m) where it stands.
+    Ahead {
+        stand: Vector3<f64>,
+        /// The point of the foothold's plane the landing where it stands is checked
+        /// against (world, m; `None`: no check, a fixed cone).
+        expected: Option<Vector3<f64>>,
+    },
+    /// The first press where the foot stands.
+    First,
+    /// The second, its tangential part the first's reversed.
+    Reversed,
 }
 
 const PRESS_RAMP_S: f64 = 0.15;
@@ -1642,6 +1676,34 @@ impl HapticCrawl {
         Ok(())
     }
 
+    /// Swings `leg` to `above_W` (world, m, over where its foot is to stand) and lands it
+    /// there for `purpose`, its landing checked against `expected` (a point of the
+    /// foothold's plane, world, m; `None`: no check). A landing that is pressed lands
+    /// first at the far end of the stance's roll path ([`HapticCrawl::roll_ahead`], the
+    /// step's heading `yaw_rad`) and is pressed there along the roll, then steps back
+    /// ([`HapticCrawl::step_back`]): the press there tests the ground the stance will roll
+    /// onto, which the landing where the foot stands does not reach.
+    #[allow(clippy::too_many_arguments)]
+    fn swing_to_land(
+        &mut self,
+        leg: Leg,
+        purpose: Landing,
+        above_W: Vector3<f64>,
+        expected: Option<Vector3<f64>>,
+        clearance_m: f64,
+        yaw_rad: f64,
+        t: f64,
+    ) -> Result<()> {
+        let ahead = self.roll_ahead(leg, &purpose, yaw_rad);
+        self.swing_to(
+            leg,
+            above_W + ahead.unwrap_or_else(Vector3::zeros),
+            clearance_m,
+            t,
+            AfterSwing::Land(purpose, expected, ahead.map(|_| above_W)),
+        )
+    }
+
     /// The stance roll of `leg` the crawl lands with (heading frame, m): the one measured
     /// over its last whole stance on a landed foothold, or before one was measured the
     /// one the gait derives ([`StanceRoll::derived`]).
@@ -1808,7 +1870,7 @@ impl HapticCrawl {
                         self.last_slides = 0;
                         self.phase = Phase::Probe;
                     }
-                    AfterSwing::Land(purpose, expected) => {
+                    AfterSwing::Land(purpose, expected, stand) => {
                         self.detector.reset();
                         self.landing_observer.set_leg(leg);
                         // The descent starts at the foot's height but under the swing's
@@ -1822,6 +1884,7 @@ impl HapticCrawl {
                             start: Vector3::new(p.x, p.y, foot.z),
                             purpose,
                             expected,
+                            stand,
                         };
                     }
                 }
@@ -1835,12 +1898,15 @@ impl HapticCrawl {
                 match decision {
                     Decision::Reused(cone) | Decision::Accepted(cone) => {
                         let clearance = self.settings.gait.swing_clearance_m;
-                        self.swing_to(
+                        let yaw = self.current_step()?.yaw_rad;
+                        self.swing_to_land(
                             leg,
+                            Landing::Reused(cone),
                             hover,
+                            Some(centre),
                             clearance,
+                            yaw,
                             t,
-                            AfterSwing::Land(Landing::Reused(cone), Some(centre)),
                         )?;
                     }
                     Decision::Rejected(reason) => {
@@ -1901,12 +1967,14 @@ impl HapticCrawl {
                         let yaw = self.current_step()?.yaw_rad;
                         let centre = self.roll_centred(leg, &stand, &cone, yaw);
                         let above = centre + Vector3::z() * self.settings.gait.recentre_height_m;
-                        self.swing_to(
+                        self.swing_to_land(
                             leg,
+                            Landing::Accepted(cone, estimate),
                             above,
+                            Some(centre),
                             0.0,
+                            yaw,
                             t,
-                            AfterSwing::Land(Landing::Accepted(cone, estimate), Some(centre)),
                         )?;
                     }
                     Decision::Rejected(reason) => {
@@ -2062,6 +2130,7 @@ impl HapticCrawl {
                 start,
                 purpose,
                 expected,
+                stand,
             } => {
                 let leg = self.current_step()?.leg;
                 let (p, touched) = self.detect_touch(leg, state)?;
@@ -2100,15 +2169,12 @@ impl HapticCrawl {
                             return Ok(true);
                         }
                         _ => {
-                            let press = match self.settings.gait.landing_press {
-                                LandingPress::Off => false,
-                                LandingPress::Explored => {
-                                    matches!(purpose, Landing::Accepted(..) | Landing::Reused(_))
-                                }
-                                LandingPress::All => true,
-                            };
-                            if press {
-                                self.begin_press(leg, purpose, t, &p, false);
+                            if self.presses(&purpose) {
+                                let kind = match stand {
+                                    Some(stand) => PressKind::Ahead { stand, expected },
+                                    None => PressKind::First,
+                                };
+                                self.begin_press(leg, purpose, t, &p, kind)?;
                             } else {
                                 self.stand_on(leg, purpose, t);
                             }
@@ -2310,12 +2376,14 @@ impl HapticCrawl {
         let clearance = g.swing_clearance_m;
         if let Some(mu) = self.settings.fixed_cone_mu {
             let cone = FrictionCone::new(Vector3::z(), mu, 0.0)?;
-            return self.swing_to(
+            return self.swing_to_land(
                 leg,
+                Landing::Fixed(cone),
                 hover,
+                None,
                 clearance,
+                step.yaw_rad,
                 t,
-                AfterSwing::Land(Landing::Fixed(cone), None),
             );
         }
         let stance = self.next_stance(leg);
@@ -2370,12 +2438,14 @@ impl HapticCrawl {
                 let centre = self.roll_centred(step.leg, &stand, &cone, step.yaw_rad);
                 let above = centre + Vector3::z() * self.settings.gait.search_height_m;
                 let clearance = self.settings.gait.swing_clearance_m;
-                self.swing_to(
+                self.swing_to_land(
                     step.leg,
+                    Landing::Fallback(cone),
                     above,
+                    Some(centre),
                     clearance,
+                    step.yaw_rad,
                     t,
-                    AfterSwing::Land(Landing::Fallback(cone), Some(centre)),
                 )
             }
             None => {
@@ -2384,7 +2454,7 @@ impl HapticCrawl {
                 if let Some((p, cone)) = origin
                     && self.start_detour(step.leg)
                 {
-                    return self.return_to(step.leg, p, cone, t);
+                    return self.return_to(step.leg, p, cone, step.yaw_rad, t);
                 }
                 let p = *self.data.foot_position(step.leg);
                 self.record(FootholdRecord {
@@ -2404,7 +2474,7 @@ impl HapticCrawl {
                 // put down where it is, it would stand on the ground it just rejected.
                 if let Some((p, cone)) = origin {
                     self.stop_after_return = Some(reason);
-                    return self.return_to(step.leg, p, cone, t);
+                    return self.return_to(step.leg, p, cone, step.yaw_rad, t);
                 }
                 self.stop_with(reason);
                 Ok(())
@@ -2413,16 +2483,25 @@ impl HapticCrawl {
     }
 
     /// Swings `leg` back onto the foothold it stood on before its step (`p`, world, m,
-    /// with its `cone`), landed as [`Landing::Returned`].
-    fn return_to(&mut self, leg: Leg, p: Vector3<f64>, cone: FrictionCone, t: f64) -> Result<()> {
+    /// with its `cone`), landed as [`Landing::Returned`] (the step's heading `yaw_rad`).
+    fn return_to(
+        &mut self,
+        leg: Leg,
+        p: Vector3<f64>,
+        cone: FrictionCone,
+        yaw: f64,
+        t: f64,
+    ) -> Result<()> {
         let above = p + Vector3::z() * self.settings.gait.search_height_m;
         let clearance = self.settings.gait.swing_clearance_m;
-        self.swing_to(
+        self.swing_to_land(
             leg,
+            Landing::Returned(cone),
             above,
+            Some(p),
             clearance,
+            yaw,
             t,
-            AfterSwing::Land(Landing::Returned(cone), Some(p)),
         )
     }
 
@@ -2482,14 +2561,25 @@ impl HapticCrawl {
     /// the step all held, its estimate 0.758 on mu* 0.70, and in stance it rolled off the
     /// corner by 4.76 mm). A load of either sign along the axis is one the stance
     /// controller may command, so the foot stands only when it holds both.
+    ///
+    /// [`PressKind::Ahead`] is the press at the far end of the stance's roll path, where
+    /// the foot landed first: its tangential part points along the roll (the ground's
+    /// reaction against it). A sphere foot whose roll carries it over the corner of a
+    /// step down (a tile that sank after it was explored, its neighbour not) rests there
+    /// on the corner, its contact normal tilted along the roll by `asin(d / r)` (`d` past
+    /// the edge, `r` the radius), and a load against the roll slides it off: the crate's
+    /// robot, sinking 0.2, seed 0, 3 m at 12507a0, landed 0.1 mm from such a corner (its
+    /// stand point 4.9 mm past it), rolled over it, and slid 11.4 mm as the shift unloaded
+    /// it. At the landing the corner is ahead and untested: the height check and the
+    /// presses where the foot stands see a plane.
     fn begin_press(
         &mut self,
         leg: Leg,
         purpose: Landing,
         t: f64,
         p: &Vector3<f64>,
-        reversed: bool,
-    ) {
+        kind: PressKind,
+    ) -> Result<()> {
         let cone = *purpose.cone();
         let normal = cone.normal();
         let n = normal.into_inner();
@@ -2513,7 +2603,13 @@ impl HapticCrawl {
         } else {
             Unit::try_new(out_t, 1e-9).unwrap_or_else(fallback)
         };
-        let dir = if reversed { -first } else { first };
+        let dir = match kind {
+            PressKind::Ahead { stand, .. } => {
+                Unit::try_new(along_plane(&n, (p - stand).xy()), 1e-9).unwrap_or(first)
+            }
+            PressKind::First => first,
+            PressKind::Reversed => -first,
+        };
         let request = PressRequest {
             p_W: *p,
             normal_W: *normal,
@@ -2527,15 +2623,22 @@ impl HapticCrawl {
         self.output.extra_solves += 2;
         let min = self.probe.explorer().settings().detector.force_threshold_n;
         if cap.is_nan() || cap < min {
-            self.stand_on(leg, purpose, t);
-            return;
+            return match kind {
+                PressKind::Ahead { stand, expected } => {
+                    self.step_back(leg, purpose, t, &stand, expected)
+                }
+                PressKind::First | PressKind::Reversed => {
+                    self.stand_on(leg, purpose, t);
+                    Ok(())
+                }
+            };
         }
         self.phase = Phase::Press(Press {
             t0: t,
             purpose,
             normal: n,
             force_W: -(n - dir.into_inner() * ratio) * cap,
-            reversed,
+            kind,
             force_n: cap,
             r_ref: None,
             start_sum: Vector3::zeros(),
@@ -2543,6 +2646,7 @@ impl HapticCrawl {
             end_sum: Vector3::zeros(),
             end_n: 0,
         });
+        Ok(())
     }
 
     /// Ends a press: when the foot's contact point's mean position moved along the
@@ -2564,17 +2668,22 @@ impl HapticCrawl {
         let threshold = (2.0 * s.slip_displacement_m).max((s.slip_noise_z + 1.0) * sigma);
         self.push(Event::Pressed {
             leg,
-            reversed: press.reversed,
+            reversed: press.kind == PressKind::Reversed,
+            ahead: matches!(press.kind, PressKind::Ahead { .. }),
             force_n: press.force_n,
             displacement_m,
             threshold_m: threshold,
         });
         if displacement_m <= threshold {
-            if press.reversed {
-                self.stand_on(leg, press.purpose, t);
-            } else {
-                let p = *self.data.foot_position(leg);
-                self.begin_press(leg, press.purpose, t, &p, true);
+            match press.kind {
+                PressKind::Ahead { stand, expected } => {
+                    self.step_back(leg, press.purpose, t, &stand, expected)?;
+                }
+                PressKind::First => {
+                    let p = *self.data.foot_position(leg);
+                    self.begin_press(leg, press.purpose, t, &p, PressKind::Reversed)?;
+                }
+                PressKind::Reversed => self.stand_on(leg, press.purpose, t),
             }
             return Ok(true);
         }
@@ -2600,6 +2709,64 @@ impl HapticCrawl {
         self.plugin.overrule(&centre, reason);
         self.next_alternative(reason, t)?;
         Ok(true)
+    }
+
+    /// Steps `leg`'s foot, landed at the far end of its roll path, back to where it
+    /// stands, under the aim `stand` (world, m; its height is not used): over the
+    /// foothold's plane (`purpose`'s cone) by the gait's `recentre_height_m`, and down
+    /// again, its landing checked against `expected` (a point of the plane, world, m;
+    /// `None`: no check) and pressed there as any landing.
+    fn step_back(
+        &mut self,
+        leg: Leg,
+        purpose: Landing,
+        t: f64,
+        stand: &Vector3<f64>,
+        expected: Option<Vector3<f64>>,
+    ) -> Result<()> {
+        let foot = *self.data.foot_position(leg);
+        let n = purpose.cone().normal().into_inner();
+        let above = foot
+            + along_plane(&n, (stand - foot).xy())
+            + Vector3::z() * self.settings.gait.recentre_height_m;
+        self.swing_to(
+            leg,
+            above,
+            0.0,
+            t,
+            AfterSwing::Land(purpose, expected, None),
+        )
+    }
+
+    /// Whether a landing for `purpose` is pressed before the foot stands
+    /// ([`super::settings::GaitSettings::landing_press`]).
+    fn presses(&self, purpose: &Landing) -> bool {
+        match self.settings.gait.landing_press {
+            LandingPress::Off => false,
+            LandingPress::Explored => {
+                matches!(purpose, Landing::Accepted(..) | Landing::Reused(_))
+            }
+            LandingPress::All => true,
+        }
+    }
+
+    /// Where the far end of `leg`'s roll path lies from where the foot stands (world, m,
+    /// along the plane of `purpose`'s cone): the stance roll's horizontal travel
+    /// ([`HapticCrawl::stance_roll`], turned by the step's heading `yaw_rad`). `None`
+    /// where the landing is not pressed, or the roll is too short to reach a corner the
+    /// press could tell from the ground where the foot stands (no more than twice the
+    /// explorer's slip displacement).
+    fn roll_ahead(&self, leg: Leg, purpose: &Landing, yaw_rad: f64) -> Option<Vector3<f64>> {
+        if !self.presses(purpose) {
+            return None;
+        }
+        let [x, y] = self.stance_roll(leg).travel_B;
+        let travel =
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad) * Vector3::new(x, y, 0.0);
+        let n = purpose.cone().normal().into_inner();
+        let along = along_plane(&n, travel.xy());
+        let slip_m = self.probe.explorer().settings().slide.slip_displacement_m;
+        (along.norm() > 2.0 * slip_m).then_some(along)
     }
 
     /// The displacement along the surface (m) beyond which a foot that stood still since

@@ -310,10 +310,10 @@ fn a_foot_on_a_step_corner_is_rejected_by_the_reversed_press() {
         }
     }
     let ahead = lh_ahead_presses(&events);
-    println!("LH's press ahead of the step: {ahead:?}");
+    println!("LH's presses ahead of the step: {ahead:?}");
     assert!(
-        ahead.len() == 1 && ahead[0].0 <= ahead[0].1,
-        "the press at the roll's far end, away from the step, did not hold: {ahead:?}"
+        ahead.len() == 2 && ahead.iter().all(|(d, thr)| d <= thr),
+        "the presses at the roll's far end, away from the step, did not hold: {ahead:?}"
     );
     let presses: Vec<_> = events
         .iter()
@@ -406,9 +406,9 @@ fn a_roll_path_over_a_step_down_is_rejected_by_the_press_ahead() {
     );
 }
 
-/// The same landing with the block reaching 15 cm further: the press at the roll's far end
-/// holds, the foot steps back, is pressed both ways where it stands, and stands there
-/// (so the test above fails without the step).
+/// The same landing with the block reaching 15 cm further: both presses at the roll's far
+/// end hold, the foot steps back, is pressed both ways where it stands, and stands there
+/// (so the tests above and below fail without their steps).
 #[test]
 fn a_roll_path_on_the_block_passes_the_press_ahead() {
     let (events, slip) = first_step_on_tiles(LandingPress::All, vec![block_to(-0.11)]);
@@ -416,8 +416,8 @@ fn a_roll_path_on_the_block_passes_the_press_ahead() {
     let presses = lh_presses(&events);
     println!("LH's presses: ahead {ahead:?}, where it stands {presses:?}, stance slip {slip} m");
     assert!(
-        ahead.len() == 1 && ahead[0].0 <= ahead[0].1,
-        "the press ahead did not hold: {ahead:?}"
+        ahead.len() == 2 && ahead.iter().all(|(d, thr)| d <= thr),
+        "the presses ahead did not hold: {ahead:?}"
     );
     assert_eq!(presses.len(), 2, "not pressed both ways: {presses:?}");
     for &(d, thr) in &presses {
@@ -442,4 +442,69 @@ fn a_roll_path_on_the_block_passes_the_press_ahead() {
     let stood = stood.expect("LH did not stand");
     println!("LH stood at {stood:?}");
     assert!(slip <= 1e-3, "LH slid {slip} m in stance");
+}
+
+/// LH's first step lands 31 mm behind a 1 cm step up (the crate's robot, 3 cm sphere
+/// feet): where it stands the sphere is clear of the riser's corner, but its stance roll
+/// (11.5 mm derived) would carry it to 20 mm from the edge, where it rests on the corner
+/// and, wedged between the corner and the ground, its contact slides as the shank turns
+/// (sinking 0.2, seed 1, 3 m at 377fd28: 9.6 mm). At the roll path's far end the sphere
+/// rests on the corner, its contact normal tilted back; the press along the roll holds
+/// (pushed into the corner), the reversed one slides it off, and the foothold is
+/// rejected before the foot stands.
+#[test]
+fn a_roll_path_into_a_step_up_is_rejected_by_the_reversed_press_ahead() {
+    let x_edge = -0.264 + 0.0115 + 0.020;
+    let low = block_to(x_edge);
+    let high = TileSpec {
+        center_xy_m: [0.5 * (x_edge - 0.11), 0.22],
+        size_xy_m: [-0.11 - x_edge, 0.3],
+        center_height_m: 0.03,
+        ..low
+    };
+    let (events, _) = first_step_on_tiles(LandingPress::All, vec![low, high]);
+    for e in &events {
+        if let Event::FootholdDecided(r) = e {
+            println!(
+                "{:?} {:?} at {:?} {:?}",
+                r.leg, r.decision, r.position_W, r.reason
+            );
+        }
+    }
+    let ahead: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Pressed {
+                leg: Leg::LeftHind,
+                ahead: true,
+                reversed,
+                displacement_m,
+                threshold_m,
+                ..
+            } => Some((*reversed, *displacement_m, *threshold_m)),
+            _ => None,
+        })
+        .collect();
+    println!("LH's presses at the roll's far end, by the riser: {ahead:?}");
+    assert_eq!(ahead.len(), 2, "not pressed both ways ahead: {ahead:?}");
+    let (r0, d0, t0) = ahead[0];
+    assert!(
+        !r0 && d0 <= t0,
+        "the press along the roll, into the corner, moved the foot {d0} m (threshold {t0} m)"
+    );
+    let (r1, d1, t1) = ahead[1];
+    assert!(
+        r1 && d1 > t1,
+        "the reversed press ahead moved the foot only {d1} m (threshold {t1} m)"
+    );
+    assert!(
+        lh_presses(&events).is_empty(),
+        "pressed where it stands after the press ahead slid"
+    );
+    assert!(
+        events.iter().any(|e| matches!(e,
+            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
+                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))),
+        "no SlidUnderLoad rejection: {events:?}"
+    );
 }

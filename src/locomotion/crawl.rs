@@ -807,9 +807,11 @@ impl Press {
 /// Which of a landing's presses ([`Press`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum PressKind {
-    /// At the far end of the stance's roll path, its tangential part along the roll: the
-    /// foot then steps to land under the aim `stand` (world, m) where it stands.
+    /// At the far end of the stance's roll path, its tangential part along the roll
+    /// (`reversed`: against it, the second press there): the foot then steps to land
+    /// under the aim `stand` (world, m) where it stands.
     Ahead {
+        reversed: bool,
         stand: Vector3<f64>,
         /// The point of the foothold's plane the landing where it stands is checked
         /// against (world, m; `None`: no check, a fixed cone).
@@ -2171,7 +2173,11 @@ impl HapticCrawl {
                         _ => {
                             if self.presses(&purpose) {
                                 let kind = match stand {
-                                    Some(stand) => PressKind::Ahead { stand, expected },
+                                    Some(stand) => PressKind::Ahead {
+                                        reversed: false,
+                                        stand,
+                                        expected,
+                                    },
                                     None => PressKind::First,
                                 };
                                 self.begin_press(leg, purpose, t, &p, kind)?;
@@ -2562,16 +2568,21 @@ impl HapticCrawl {
     /// corner by 4.76 mm). A load of either sign along the axis is one the stance
     /// controller may command, so the foot stands only when it holds both.
     ///
-    /// [`PressKind::Ahead`] is the press at the far end of the stance's roll path, where
-    /// the foot landed first: its tangential part points along the roll (the ground's
-    /// reaction against it). A sphere foot whose roll carries it over the corner of a
-    /// step down (a tile that sank after it was explored, its neighbour not) rests there
-    /// on the corner, its contact normal tilted along the roll by `asin(d / r)` (`d` past
-    /// the edge, `r` the radius), and a load against the roll slides it off: the crate's
-    /// robot, sinking 0.2, seed 0, 3 m at 12507a0, landed 0.1 mm from such a corner (its
-    /// stand point 4.9 mm past it), rolled over it, and slid 11.4 mm as the shift unloaded
-    /// it. At the landing the corner is ahead and untested: the height check and the
-    /// presses where the foot stands see a plane.
+    /// [`PressKind::Ahead`] are the two presses at the far end of the stance's roll path,
+    /// where the foot landed first, their tangential parts along the roll and against it.
+    /// A sphere foot whose roll carries it over the corner of a step down (a tile that
+    /// sank after it was explored, its neighbour not) rests there on the corner, its
+    /// contact normal tilted along the roll by `asin(d / r)` (`d` past the edge, `r` the
+    /// radius), and a load against the roll slides it off: the crate's robot, sinking 0.2,
+    /// seed 0, 3 m at 12507a0, landed 0.1 mm from such a corner (its stand point 4.9 mm
+    /// past it), rolled over it, and slid 11.4 mm as the shift unloaded it. A roll that
+    /// runs into a step up rests on that step's corner, its normal tilted back, and a
+    /// load along the roll slides it off: sinking 0.2, seed 1, 3 m at 377fd28 (one press
+    /// ahead, against the roll), LF's far end rested on a riser's corner 5.3 mm above its
+    /// plane and held; in stance the sphere rolled 3 mm into the corner and, wedged
+    /// between slope and corner, its contact slid 9.6 mm as the shank kept turning. At the
+    /// landing where the foot stands either corner is ahead and untested: the height
+    /// check and the presses there see a plane.
     fn begin_press(
         &mut self,
         leg: Leg,
@@ -2604,8 +2615,11 @@ impl HapticCrawl {
             Unit::try_new(out_t, 1e-9).unwrap_or_else(fallback)
         };
         let dir = match kind {
-            PressKind::Ahead { stand, .. } => {
-                Unit::try_new(along_plane(&n, (p - stand).xy()), 1e-9).unwrap_or(first)
+            PressKind::Ahead {
+                stand, reversed, ..
+            } => {
+                let along = Unit::try_new(along_plane(&n, (p - stand).xy()), 1e-9).unwrap_or(first);
+                if reversed { -along } else { along }
             }
             PressKind::First => first,
             PressKind::Reversed => -first,
@@ -2624,9 +2638,9 @@ impl HapticCrawl {
         let min = self.probe.explorer().settings().detector.force_threshold_n;
         if cap.is_nan() || cap < min {
             return match kind {
-                PressKind::Ahead { stand, expected } => {
-                    self.step_back(leg, purpose, t, &stand, expected)
-                }
+                PressKind::Ahead {
+                    stand, expected, ..
+                } => self.step_back(leg, purpose, t, &stand, expected),
                 PressKind::First | PressKind::Reversed => {
                     self.stand_on(leg, purpose, t);
                     Ok(())
@@ -2668,7 +2682,10 @@ impl HapticCrawl {
         let threshold = (2.0 * s.slip_displacement_m).max((s.slip_noise_z + 1.0) * sigma);
         self.push(Event::Pressed {
             leg,
-            reversed: press.kind == PressKind::Reversed,
+            reversed: matches!(
+                press.kind,
+                PressKind::Reversed | PressKind::Ahead { reversed: true, .. }
+            ),
             ahead: matches!(press.kind, PressKind::Ahead { .. }),
             force_n: press.force_n,
             displacement_m,
@@ -2676,7 +2693,24 @@ impl HapticCrawl {
         });
         if displacement_m <= threshold {
             match press.kind {
-                PressKind::Ahead { stand, expected } => {
+                PressKind::Ahead {
+                    reversed: false,
+                    stand,
+                    expected,
+                } => {
+                    let p = *self.data.foot_position(leg);
+                    let kind = PressKind::Ahead {
+                        reversed: true,
+                        stand,
+                        expected,
+                    };
+                    self.begin_press(leg, press.purpose, t, &p, kind)?;
+                }
+                PressKind::Ahead {
+                    reversed: true,
+                    stand,
+                    expected,
+                } => {
                     self.step_back(leg, press.purpose, t, &stand, expected)?;
                 }
                 PressKind::First => {

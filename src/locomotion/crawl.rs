@@ -336,16 +336,18 @@ pub enum Event {
         /// The outcome.
         outcome: SlideOutcome,
     },
-    /// One of a landed foot's press tests ended (at the far end of its roll path, then
-    /// twice where it stands; before the next, before the foot stands, or before its
+    /// One of a landed foot's press tests ended (twice at the far end of its roll path,
+    /// then twice where it stands; before the next, before the foot stands, or before its
     /// foothold is rejected as [`RejectReason::SlidUnderLoad`]).
     Pressed {
         /// The leg.
         leg: Leg,
-        /// Whether it was the second press (its tangential part the first's reversed).
+        /// Whether it was the second press of its pair (its tangential part the first's
+        /// reversed).
         reversed: bool,
-        /// Whether it was the press at the far end of the stance's roll path, before the
-        /// foot steps back to where it stands ([`HapticCrawl::stance_roll`]).
+        /// Whether it was a press at the far end of the stance's roll path, before the
+        /// foot steps back to where it stands ([`HapticCrawl::stance_roll`]); the first
+        /// of that pair points along the roll (the ground's reaction against it).
         ahead: bool,
         /// The normal force of the press, N.
         force_n: f64,
@@ -547,9 +549,9 @@ enum Phase {
         /// the far end of the roll path.
         stand: Option<Vector3<f64>>,
     },
-    /// The landed foot presses into its foothold before it stands: once at the far end of
-    /// its roll path along the roll, then twice where it stands, with opposite tangential
-    /// parts. A foot that moves along the surface under any of these loads is not on the
+    /// The landed foot presses into its foothold before it stands: twice at the far end
+    /// of its roll path, along the roll and against it, then twice where it stands, with
+    /// opposite tangential parts. A foot that moves along the surface under any of these loads is not on the
     /// explored patch.
     Press(Press),
     /// A lifted foot descends where it is until contact, then stands with `cone`; then
@@ -788,7 +790,7 @@ struct Press {
 /// The press test's timing, s: the force ramps from a tenth to its full value over
 /// `PRESS_RAMP_S`, then holds for `PRESS_HOLD_S`; the start window is the first
 /// `PRESS_WINDOW_S` (the foot nearly unloaded), the end window the hold's second half.
-/// About a third of a second per press, three presses per explored landing: the ramp is slow against the leg's
+/// About a third of a second per press, four presses per explored landing: the ramp is slow against the leg's
 /// dynamics (the landing's own transient has passed in the start window's 50 ms at the
 /// swing's 1500 N/m on a ~1 kg leg, time constant ~25 ms).
 impl Press {
@@ -1682,8 +1684,8 @@ impl HapticCrawl {
     /// there for `purpose`, its landing checked against `expected` (a point of the
     /// foothold's plane, world, m; `None`: no check). A landing that is pressed lands
     /// first at the far end of the stance's roll path ([`HapticCrawl::roll_ahead`], the
-    /// step's heading `yaw_rad`) and is pressed there along the roll, then steps back
-    /// ([`HapticCrawl::step_back`]): the press there tests the ground the stance will roll
+    /// step's heading `yaw_rad`) and is pressed there along the roll and against it, then
+    /// steps back ([`HapticCrawl::step_back`]): the presses there test the ground the stance will roll
     /// onto, which the landing where the foot stands does not reach.
     #[allow(clippy::too_many_arguments)]
     fn swing_to_land(

@@ -124,8 +124,8 @@ pub struct GaitSettings {
     /// (tilted into its cone) with up to a fifth of the weight while the other three
     /// feet stand, and a foot that moves along the surface under it is rejected
     /// ([`crate::planning::RejectReason::SlidUnderLoad`]). A pressed landing lands first
-    /// at the far end of the stance's roll path and is pressed there along the roll, then
-    /// steps back and is pressed twice where it stands. Default
+    /// at the far end of the stance's roll path and is pressed there along the roll and
+    /// against it, then steps back and is pressed both ways where it stands. Default
     /// [`LandingPress::Explored`].
     pub landing_press: LandingPress,
 }
@@ -135,8 +135,8 @@ pub struct GaitSettings {
 pub enum LandingPress {
     /// None.
     Off,
-    /// Landings on explored footholds (accepted or reused): about a second each
-    /// (three presses of 0.3 s, and the step back from the roll's far end). A foot
+    /// Landings on explored footholds (accepted or reused): about 1.4 s each
+    /// (four presses of 0.3 s, and the step back from the roll's far end). A foot
     /// whose touches fit a plane across an edge slides off it under the press.
     #[default]
     Explored,

@@ -32,8 +32,11 @@ fn v(a: [f64; 2]) -> Vector2<f64> {
 ///   sideways by at most a fifth of it, and the crawl's measured roll is the true travel
 ///   within 1 mm;
 /// - the foot stays within the path's half extent, plus the difference of this path's
-///   centre from the centre it was landed with, plus 1.5 mm of landing error, of the
-///   stand point;
+///   centre from the centre it was landed with, plus 2.5 mm of landing error, of the
+///   stand point. The landing error is where the stance began against the aim, with the
+///   presses' rolling of the sphere: 0.97–2.24 mm over the compact robot's 13 stances
+///   of this walk with the presses ahead and the step back (9135fbe), where 1.5 mm had
+///   held before them;
 /// - landed with a measured roll, it stays within the path's half extent plus 2.8 mm
 ///   (the landing error and 1.3 mm of change of the path's centre from one stance to the
 ///   next) of the stand point: measured 4.5–5.3 mm on the compact robot, 5.8–7.5 mm on
@@ -107,7 +110,7 @@ fn an_explored_foot_rolls_over_its_stand_point_instead_of_away_from_it() {
                     );
                     let bound = v(roll.half_extent_B).norm()
                         + (v(roll.centre_B) - v(s.used.centre_B)).norm()
-                        + 1.5e-3;
+                        + 2.5e-3;
                     assert!(
                         s.max_from_stand_m <= bound,
                         "{name} leg {i}: {:.2} mm from its stand point, bound {:.2} mm ({roll:?}, landed with {:?})",

@@ -129,14 +129,7 @@ fn a_foot_that_slides_under_the_press_is_not_stood_on() {
         })
         .collect();
     println!("presses of LH: {pressed:?}");
-    for e in &events {
-        if let Event::FootholdDecided(r) = e {
-            println!(
-                "{:?} {:?} at {:?} {:?}",
-                r.leg, r.decision, r.position_W, r.reason
-            );
-        }
-    }
+    print_decisions(&events);
     let &(d, thr, f) = pressed.first().expect("the landing was not pressed");
     assert!(d > thr, "displacement {d} m within the threshold {thr} m");
     assert!(f > 10.0, "press force {f} N");
@@ -193,40 +186,59 @@ fn flat_patch(mu: f64) -> TileSpec {
     }
 }
 
-/// LH's presses among `events` where it stands (not the one at the far end of its roll
-/// path): (displacement, threshold), m.
-fn lh_presses(events: &[Event]) -> Vec<(f64, f64)> {
+/// LH's presses among `events` at the far end of its roll path (`ahead`) or where it
+/// stands: (reversed, displacement, threshold), m.
+fn lh_pressed(events: &[Event], ahead: bool) -> Vec<(bool, f64, f64)> {
     events
         .iter()
         .filter_map(|e| match e {
             Event::Pressed {
                 leg: Leg::LeftHind,
-                ahead: false,
+                ahead: a,
+                reversed,
                 displacement_m,
                 threshold_m,
                 ..
-            } => Some((*displacement_m, *threshold_m)),
+            } if *a == ahead => Some((*reversed, *displacement_m, *threshold_m)),
             _ => None,
         })
         .collect()
 }
 
-/// LH's presses at the far end of its roll path among `events`: (displacement,
-/// threshold), m.
-fn lh_ahead_presses(events: &[Event]) -> Vec<(f64, f64)> {
-    events
-        .iter()
-        .filter_map(|e| match e {
-            Event::Pressed {
-                leg: Leg::LeftHind,
-                ahead: true,
-                displacement_m,
-                threshold_m,
-                ..
-            } => Some((*displacement_m, *threshold_m)),
-            _ => None,
-        })
+/// LH's presses where it stands: (displacement, threshold), m.
+fn lh_presses(events: &[Event]) -> Vec<(f64, f64)> {
+    lh_pressed(events, false)
+        .into_iter()
+        .map(|(_, d, t)| (d, t))
         .collect()
+}
+
+/// LH's presses at the far end of its roll path: (displacement, threshold), m.
+fn lh_ahead_presses(events: &[Event]) -> Vec<(f64, f64)> {
+    lh_pressed(events, true)
+        .into_iter()
+        .map(|(_, d, t)| (d, t))
+        .collect()
+}
+
+/// A pair of presses (`what`) of which the first held and the second, reversed, slid,
+/// and the foothold rejected as slid under the load.
+fn assert_first_holds_second_slides(events: &[Event], pair: &[(bool, f64, f64)], what: &str) {
+    assert_eq!(pair.len(), 2, "{what}: not pressed both ways: {pair:?}");
+    let (r0, d0, t0) = pair[0];
+    assert!(
+        !r0 && d0 <= t0,
+        "{what}: the first press moved the foot {d0} m (threshold {t0} m)"
+    );
+    let (r1, d1, t1) = pair[1];
+    assert!(
+        r1 && d1 > t1,
+        "{what}: the reversed press moved the foot only {d1} m (threshold {t1} m)"
+    );
+    assert!(
+        lh_rejected_as_slid(events),
+        "{what}: no SlidUnderLoad rejection: {events:?}"
+    );
 }
 
 /// A flat patch slipperier than the cone says (fixed cone mu 0.9 on mu 0.3, a raised block
@@ -301,52 +313,16 @@ fn a_foot_on_a_step_corner_is_rejected_by_the_reversed_press() {
         ..low
     };
     let (events, _) = first_step_on_tiles(LandingPress::All, vec![low, high]);
-    for e in &events {
-        if let Event::FootholdDecided(r) = e {
-            println!(
-                "{:?} {:?} at {:?} {:?}",
-                r.leg, r.decision, r.position_W, r.reason
-            );
-        }
-    }
+    print_decisions(&events);
     let ahead = lh_ahead_presses(&events);
     println!("LH's presses ahead of the step: {ahead:?}");
     assert!(
         ahead.len() == 2 && ahead.iter().all(|(d, thr)| d <= thr),
         "the presses at the roll's far end, away from the step, did not hold: {ahead:?}"
     );
-    let presses: Vec<_> = events
-        .iter()
-        .filter_map(|e| match e {
-            Event::Pressed {
-                leg: Leg::LeftHind,
-                reversed,
-                ahead: false,
-                displacement_m,
-                threshold_m,
-                ..
-            } => Some((*reversed, *displacement_m, *threshold_m)),
-            _ => None,
-        })
-        .collect();
+    let presses = lh_pressed(&events, false);
     println!("presses of LH at the step: {presses:?}");
-    assert_eq!(presses.len(), 2, "not pressed both ways: {presses:?}");
-    let (r0, d0, t0) = presses[0];
-    assert!(
-        !r0 && d0 <= t0,
-        "the outward press moved the foot {d0} m (threshold {t0} m)"
-    );
-    let (r1, d1, t1) = presses[1];
-    assert!(
-        r1 && d1 > t1,
-        "the reversed press moved the foot only {d1} m (threshold {t1} m)"
-    );
-    assert!(
-        events.iter().any(|e| matches!(e,
-            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
-                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))),
-        "no SlidUnderLoad rejection: {events:?}"
-    );
+    assert_first_holds_second_slides(&events, &presses, "outward, where it stands");
 }
 
 /// A raised block of mu 0.9 under LH's first landing, 2 cm high, its front edge `x_edge`
@@ -372,14 +348,7 @@ fn block_to(x_edge: f64) -> TileSpec {
 fn a_roll_path_over_a_step_down_is_rejected_by_the_press_ahead() {
     let x_edge = -0.261 + 0.004;
     let (events, _) = first_step_on_tiles(LandingPress::All, vec![block_to(x_edge)]);
-    for e in &events {
-        if let Event::FootholdDecided(r) = e {
-            println!(
-                "{:?} {:?} at {:?} {:?}",
-                r.leg, r.decision, r.position_W, r.reason
-            );
-        }
-    }
+    print_decisions(&events);
     let ahead = lh_ahead_presses(&events);
     println!("LH's press at the roll's far end: {ahead:?}");
     let &(d, thr) = ahead.first().expect("no press at the roll path's far end");
@@ -389,21 +358,32 @@ fn a_roll_path_over_a_step_down_is_rejected_by_the_press_ahead() {
         "pressed where it stands after the press ahead slid"
     );
     assert!(
-        events.iter().any(|e| matches!(e,
-            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
-                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))),
+        lh_rejected_as_slid(&events),
         "no SlidUnderLoad rejection: {events:?}"
     );
-    assert!(
-        !events.iter().any(|e| matches!(
+    assert!(!lh_stood(&events), "LH stood by the step");
+}
+
+/// Whether `events` hold a rejection of LH's foothold as slid under the press.
+fn lh_rejected_as_slid(events: &[Event]) -> bool {
+    events.iter().any(|e| {
+        matches!(e,
+            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
+                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))
+    })
+}
+
+/// Whether LH stood (its step done) in `events`.
+fn lh_stood(events: &[Event]) -> bool {
+    events.iter().any(|e| {
+        matches!(
             e,
             Event::StepDone {
                 leg: Leg::LeftHind,
                 ..
             }
-        )),
-        "LH stood by the step"
-    );
+        )
+    })
 }
 
 /// The same landing with the block reaching 15 cm further: both presses at the roll's far
@@ -463,7 +443,19 @@ fn a_roll_path_into_a_step_up_is_rejected_by_the_reversed_press_ahead() {
         ..low
     };
     let (events, _) = first_step_on_tiles(LandingPress::All, vec![low, high]);
-    for e in &events {
+    print_decisions(&events);
+    let ahead = lh_pressed(&events, true);
+    println!("LH's presses at the roll's far end, by the riser: {ahead:?}");
+    assert_first_holds_second_slides(&events, &ahead, "along the roll into the corner, ahead");
+    assert!(
+        lh_presses(&events).is_empty(),
+        "pressed where it stands after the press ahead slid"
+    );
+}
+
+/// Prints the foothold decisions among `events`.
+fn print_decisions(events: &[Event]) {
+    for e in events {
         if let Event::FootholdDecided(r) = e {
             println!(
                 "{:?} {:?} at {:?} {:?}",
@@ -471,40 +463,4 @@ fn a_roll_path_into_a_step_up_is_rejected_by_the_reversed_press_ahead() {
             );
         }
     }
-    let ahead: Vec<_> = events
-        .iter()
-        .filter_map(|e| match e {
-            Event::Pressed {
-                leg: Leg::LeftHind,
-                ahead: true,
-                reversed,
-                displacement_m,
-                threshold_m,
-                ..
-            } => Some((*reversed, *displacement_m, *threshold_m)),
-            _ => None,
-        })
-        .collect();
-    println!("LH's presses at the roll's far end, by the riser: {ahead:?}");
-    assert_eq!(ahead.len(), 2, "not pressed both ways ahead: {ahead:?}");
-    let (r0, d0, t0) = ahead[0];
-    assert!(
-        !r0 && d0 <= t0,
-        "the press along the roll, into the corner, moved the foot {d0} m (threshold {t0} m)"
-    );
-    let (r1, d1, t1) = ahead[1];
-    assert!(
-        r1 && d1 > t1,
-        "the reversed press ahead moved the foot only {d1} m (threshold {t1} m)"
-    );
-    assert!(
-        lh_presses(&events).is_empty(),
-        "pressed where it stands after the press ahead slid"
-    );
-    assert!(
-        events.iter().any(|e| matches!(e,
-            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
-                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))),
-        "no SlidUnderLoad rejection: {events:?}"
-    );
 }

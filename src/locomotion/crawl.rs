@@ -626,6 +626,12 @@ fn rolled(
     (r * r0.inverse()).scaled_axis().cross(n) * radius_m
 }
 
+/// A horizontal displacement `(x, y)` of the heading frame (x along the heading `yaw_rad`,
+/// y to its left; m) in world axes, m.
+fn heading_to_world(yaw_rad: f64, x: f64, y: f64) -> Vector3<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad) * Vector3::new(x, y, 0.0)
+}
+
 /// The displacement along a plane of normal `n` (world, unit, not horizontal) whose
 /// horizontal part is `dxy` (world, m).
 fn along_plane(n: &Vector3<f64>, dxy: nalgebra::Vector2<f64>) -> Vector3<f64> {
@@ -823,6 +829,26 @@ enum PressKind {
     First,
     /// The second, its tangential part the first's reversed.
     Reversed,
+}
+
+impl PressKind {
+    /// The second press of this one's pair, its tangential part reversed; `None` for a
+    /// second press.
+    fn reversed(self) -> Option<Self> {
+        match self {
+            PressKind::Ahead {
+                reversed: false,
+                stand,
+                expected,
+            } => Some(PressKind::Ahead {
+                reversed: true,
+                stand,
+                expected,
+            }),
+            PressKind::First => Some(PressKind::Reversed),
+            PressKind::Ahead { reversed: true, .. } | PressKind::Reversed => None,
+        }
+    }
 }
 
 const PRESS_RAMP_S: f64 = 0.15;
@@ -1764,8 +1790,7 @@ impl HapticCrawl {
         yaw_rad: f64,
     ) -> Vector3<f64> {
         let [x, y] = self.stance_roll(leg).centre_B;
-        let back = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad)
-            * Vector3::new(-x, -y, 0.0);
+        let back = heading_to_world(yaw_rad, -x, -y);
         let n = cone.normal().into_inner();
         stand + (back - n * n.dot(&back))
     }
@@ -2639,15 +2664,7 @@ impl HapticCrawl {
         self.output.extra_solves += 2;
         let min = self.probe.explorer().settings().detector.force_threshold_n;
         if cap.is_nan() || cap < min {
-            return match kind {
-                PressKind::Ahead {
-                    stand, expected, ..
-                } => self.step_back(leg, purpose, t, &stand, expected),
-                PressKind::First | PressKind::Reversed => {
-                    self.stand_on(leg, purpose, t);
-                    Ok(())
-                }
-            };
+            return self.after_presses(leg, purpose, t, kind);
         }
         self.phase = Phase::Press(Press {
             t0: t,
@@ -2694,32 +2711,12 @@ impl HapticCrawl {
             threshold_m: threshold,
         });
         if displacement_m <= threshold {
-            match press.kind {
-                PressKind::Ahead {
-                    reversed: false,
-                    stand,
-                    expected,
-                } => {
+            match press.kind.reversed() {
+                Some(kind) => {
                     let p = *self.data.foot_position(leg);
-                    let kind = PressKind::Ahead {
-                        reversed: true,
-                        stand,
-                        expected,
-                    };
                     self.begin_press(leg, press.purpose, t, &p, kind)?;
                 }
-                PressKind::Ahead {
-                    reversed: true,
-                    stand,
-                    expected,
-                } => {
-                    self.step_back(leg, press.purpose, t, &stand, expected)?;
-                }
-                PressKind::First => {
-                    let p = *self.data.foot_position(leg);
-                    self.begin_press(leg, press.purpose, t, &p, PressKind::Reversed)?;
-                }
-                PressKind::Reversed => self.stand_on(leg, press.purpose, t),
+                None => self.after_presses(leg, press.purpose, t, press.kind)?,
             }
             return Ok(true);
         }
@@ -2745,6 +2742,21 @@ impl HapticCrawl {
         self.plugin.overrule(&centre, reason);
         self.next_alternative(reason, t)?;
         Ok(true)
+    }
+
+    /// What follows the last press of `kind`'s pair (or a press the stance leaves too
+    /// little force for): at the roll path's far end the step back, where the foot
+    /// stands the stance.
+    fn after_presses(&mut self, leg: Leg, purpose: Landing, t: f64, kind: PressKind) -> Result<()> {
+        match kind {
+            PressKind::Ahead {
+                stand, expected, ..
+            } => self.step_back(leg, purpose, t, &stand, expected),
+            PressKind::First | PressKind::Reversed => {
+                self.stand_on(leg, purpose, t);
+                Ok(())
+            }
+        }
     }
 
     /// Steps `leg`'s foot, landed at the far end of its roll path, back to where it
@@ -2797,8 +2809,7 @@ impl HapticCrawl {
             return None;
         }
         let [x, y] = self.stance_roll(leg).travel_B;
-        let travel =
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad) * Vector3::new(x, y, 0.0);
+        let travel = heading_to_world(yaw_rad, x, y);
         let n = purpose.cone().normal().into_inner();
         let along = along_plane(&n, travel.xy());
         let slip_m = self.probe.explorer().settings().slide.slip_displacement_m;

@@ -18,6 +18,7 @@ use std::sync::Mutex;
 
 use clap::Parser;
 use haptic_foothold::locomotion::RobotFile;
+use haptic_foothold::planning::RejectReason;
 use haptic_foothold::sim::{FaultSettings, WalkEventKind, WalkReport, WalkSettings, walk};
 use serde::Serialize;
 
@@ -129,11 +130,7 @@ fn reactions(r: &WalkReport) -> String {
             WalkEventKind::FootholdOnFaultedTile {
                 decision, reason, ..
             } => add(match reason {
-                Some(reason) => format!(
-                    "{} {}",
-                    decision.name(),
-                    reason_name(&format!("{reason:?}"))
-                ),
+                Some(reason) => format!("{} {}", decision.name(), reject_label(reason)),
                 None => decision.name().to_string(),
             }),
             WalkEventKind::LayerFault { fault } => add(reason_name(fault)),
@@ -153,6 +150,21 @@ fn reactions(r: &WalkReport) -> String {
         .map(|(k, c)| format!("{k} ×{c}"))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// A rejection's name; a foot that slid under a landing press also says which press
+/// (`ahead`: at the stance roll's far end; `reversed`: the second of its pair).
+fn reject_label(reason: &RejectReason) -> String {
+    match *reason {
+        RejectReason::SlidUnderLoad {
+            ahead, reversed, ..
+        } => format!(
+            "SlidUnderLoad{}{}",
+            if ahead { " ahead" } else { "" },
+            if reversed { " reversed" } else { "" }
+        ),
+        other => reason_name(&format!("{other:?}")),
+    }
 }
 
 /// The variant's name of a Debug string (`Name { .. }` or `Name(..)`).

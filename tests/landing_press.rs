@@ -222,8 +222,14 @@ fn lh_ahead_presses(events: &[Event]) -> Vec<(f64, f64)> {
 }
 
 /// A pair of presses (`what`) of which the first held and the second, reversed, slid,
-/// and the foothold rejected as slid under the load.
-fn assert_first_holds_second_slides(events: &[Event], pair: &[(bool, f64, f64)], what: &str) {
+/// and the foothold rejected as slid under that reversed press (the pair at the roll
+/// path's far end if `ahead`, else where the foot stands).
+fn assert_first_holds_second_slides(
+    events: &[Event],
+    pair: &[(bool, f64, f64)],
+    ahead: bool,
+    what: &str,
+) {
     assert_eq!(pair.len(), 2, "{what}: not pressed both ways: {pair:?}");
     let (r0, d0, t0) = pair[0];
     assert!(
@@ -235,9 +241,10 @@ fn assert_first_holds_second_slides(events: &[Event], pair: &[(bool, f64, f64)],
         r1 && d1 > t1,
         "{what}: the reversed press moved the foot only {d1} m (threshold {t1} m)"
     );
-    assert!(
-        lh_rejected_as_slid(events),
-        "{what}: no SlidUnderLoad rejection: {events:?}"
+    assert_eq!(
+        lh_rejecting_press(events),
+        Some((true, ahead)),
+        "{what}: not rejected by the reversed press as slid: {events:?}"
     );
 }
 
@@ -255,11 +262,10 @@ fn a_flat_foothold_slipperier_than_its_cone_is_rejected_by_the_press() {
     println!("presses of LH on the flat patch: {pressed:?}");
     let &(d, thr) = pressed.first().expect("the landing was not pressed");
     assert!(d > thr, "displacement {d} m within the threshold {thr} m");
-    assert!(
-        events.iter().any(|e| matches!(e,
-            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
-                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))),
-        "no SlidUnderLoad rejection: {events:?}"
+    assert_eq!(
+        lh_rejecting_press(&events),
+        Some((false, true)),
+        "not rejected by the first press ahead as slid: {events:?}"
     );
 }
 
@@ -322,7 +328,7 @@ fn a_foot_on_a_step_corner_is_rejected_by_the_reversed_press() {
     );
     let presses = lh_pressed(&events, false);
     println!("presses of LH at the step: {presses:?}");
-    assert_first_holds_second_slides(&events, &presses, "outward, where it stands");
+    assert_first_holds_second_slides(&events, &presses, false, "outward, where it stands");
 }
 
 /// A raised block of mu 0.9 under LH's first landing, 2 cm high, its front edge `x_edge`
@@ -357,19 +363,25 @@ fn a_roll_path_over_a_step_down_is_rejected_by_the_press_ahead() {
         lh_presses(&events).is_empty(),
         "pressed where it stands after the press ahead slid"
     );
-    assert!(
-        lh_rejected_as_slid(&events),
-        "no SlidUnderLoad rejection: {events:?}"
+    assert_eq!(
+        lh_rejecting_press(&events),
+        Some((false, true)),
+        "not rejected by the first press ahead as slid: {events:?}"
     );
     assert!(!lh_stood(&events), "LH stood by the step");
 }
 
-/// Whether `events` hold a rejection of LH's foothold as slid under the press.
-fn lh_rejected_as_slid(events: &[Event]) -> bool {
-    events.iter().any(|e| {
-        matches!(e,
-            Event::FootholdDecided(r) if r.leg == Leg::LeftHind
-                && matches!(r.reason, Some(RejectReason::SlidUnderLoad { .. })))
+/// Which press rejected LH's foothold as slid under it, as `(reversed, ahead)`
+/// ([`RejectReason::SlidUnderLoad`]), if one did.
+fn lh_rejecting_press(events: &[Event]) -> Option<(bool, bool)> {
+    events.iter().find_map(|e| match e {
+        Event::FootholdDecided(r) if r.leg == Leg::LeftHind => match r.reason {
+            Some(RejectReason::SlidUnderLoad {
+                reversed, ahead, ..
+            }) => Some((reversed, ahead)),
+            _ => None,
+        },
+        _ => None,
     })
 }
 
@@ -446,7 +458,12 @@ fn a_roll_path_into_a_step_up_is_rejected_by_the_reversed_press_ahead() {
     print_decisions(&events);
     let ahead = lh_pressed(&events, true);
     println!("LH's presses at the roll's far end, by the riser: {ahead:?}");
-    assert_first_holds_second_slides(&events, &ahead, "along the roll into the corner, ahead");
+    assert_first_holds_second_slides(
+        &events,
+        &ahead,
+        true,
+        "along the roll into the corner, ahead",
+    );
     assert!(
         lh_presses(&events).is_empty(),
         "pressed where it stands after the press ahead slid"

@@ -218,6 +218,9 @@ fn plugin_accepts_a_good_foothold_and_reuses_it() {
     let reason = RejectReason::SlidUnderLoad {
         displacement_m: 0.004,
         force_n: 60.0,
+        threshold_m: 0.002,
+        reversed: false,
+        ahead: false,
     };
     let centre = p.known()[0].centre_W;
     assert_eq!(

@@ -2699,13 +2699,15 @@ impl HapticCrawl {
         // walks, both robots: 7 beyond 0.7 of the slide's 3 σ threshold, where the noise
         // gives 3.7, and one beyond it), while a foot off an edge moves millimetres.
         let threshold = (2.0 * s.slip_displacement_m).max((s.slip_noise_z + 1.0) * sigma);
+        let reversed = matches!(
+            press.kind,
+            PressKind::Reversed | PressKind::Ahead { reversed: true, .. }
+        );
+        let ahead = matches!(press.kind, PressKind::Ahead { .. });
         self.push(Event::Pressed {
             leg,
-            reversed: matches!(
-                press.kind,
-                PressKind::Reversed | PressKind::Ahead { reversed: true, .. }
-            ),
-            ahead: matches!(press.kind, PressKind::Ahead { .. }),
+            reversed,
+            ahead,
             force_n: press.force_n,
             displacement_m,
             threshold_m: threshold,
@@ -2723,6 +2725,9 @@ impl HapticCrawl {
         let reason = RejectReason::SlidUnderLoad {
             displacement_m,
             force_n: press.force_n,
+            threshold_m: threshold,
+            reversed,
+            ahead,
         };
         let position_W = *self.data.foot_position(leg);
         self.record(FootholdRecord {

@@ -197,6 +197,15 @@ pub enum RejectReason {
         displacement_m: f64,
         /// The normal force of the press, N.
         force_n: f64,
+        /// The slip threshold the displacement broke, m.
+        threshold_m: f64,
+        /// Whether it was the second press of its pair (its tangential part the first's
+        /// reversed).
+        reversed: bool,
+        /// Whether it was a press at the far end of the stance's roll path, before the
+        /// foot would have stepped back to where it stands
+        /// ([`crate::locomotion::HapticCrawl::stance_roll`]).
+        ahead: bool,
     },
     /// The slope is too steep for the friction under the forces the next stances need:
     /// with the centre of mass over a support triangle this foothold makes with two of

@@ -1,7 +1,8 @@
 //! Sensor dropouts (`[faults] sensor_dropout_probability`, `sensor_dropout_ticks`): the
 //! robot state arrives with NaN in every field. The layer refuses it and changes nothing,
-//! the caller holds its last command, the first good sample reports the dropout, and a gap
-//! longer than the gait's `max_sensor_gap_s` stops the walk with the reason.
+//! the caller holds its last command (the drives its joint hold), the first good sample
+//! reports the dropout, and a gap longer than the gait's `max_sensor_gap_s` stops the walk
+//! with the reason.
 #![cfg(feature = "sim")]
 
 #[path = "common/mod.rs"]
@@ -35,7 +36,11 @@ fn new_crawl(model: &RobotModel, s: &ResolvedSettings) -> HapticCrawl {
 }
 
 fn same_command(a: &TickOutput, b: &TickOutput) -> bool {
-    a.tau == b.tau && a.phase == b.phase && a.legs == b.legs && a.trunk == b.trunk
+    a.tau == b.tau
+        && a.phase == b.phase
+        && a.legs == b.legs
+        && a.trunk == b.trunk
+        && a.hold == b.hold
 }
 
 /// During a dropout every sample is refused and the command to hold is the last good one,
@@ -279,8 +284,14 @@ fn a_gap_while_a_leg_probes_stops_on_four_legs() {
                     lost = gap_ticks;
                 }
             }
-            let tau = crawl.last_output().tau;
-            world.apply(&tau).unwrap();
+            // The robot's loop: under a refused sample the drives keep the last command
+            // (and past the gap limit hold their pose).
+            let out = crawl.last_output();
+            if lost > 0 {
+                world.apply_held(&out.tau, &out.hold).unwrap();
+            } else {
+                world.apply(&out.tau).unwrap();
+            }
             world.step_control_period().unwrap();
         }
         assert!(gap_done, "{name}: no probe began");
@@ -308,5 +319,128 @@ fn a_gap_while_a_leg_probes_stops_on_four_legs() {
         }
         assert!(!world.record().fell, "{name}: fell after the stop");
         println!("{name}: stopped on four legs at {t_stop:.2} s after a gap of {gap_ticks} ticks");
+    }
+}
+
+/// The joint hold's gains come from the model: each joint's stiffness turns it by the
+/// angle that moves the foot a tenth of the body height at the leg's extension when it
+/// gives its torque limit, and its damping is critical for the free leg at the standing
+/// pose; it engages after the gait's `max_sensor_gap_s`. Before that the drives keep the
+/// held torques alone; after it, the held torques at the latched pose, pulled back toward
+/// it.
+#[test]
+fn the_joint_hold_comes_from_the_model() {
+    use haptic_foothold::locomotion::{HOLD_DEFLECTION_FRACTION, JointHold, RobotFacts};
+    use haptic_foothold::wbc::Leg;
+    use nalgebra::SVector;
+    for name in ["quadruped.toml", "compact.toml"] {
+        let (file, model) = robot(name);
+        let s = resolved(&file, &model);
+        let limit = s.gait.max_sensor_gap_s;
+        let hold =
+            JointHold::of_model(&model, &s.gait.standing_q, s.gait.body_height_m, limit).unwrap();
+        assert_eq!(hold.engage_after_s, limit);
+        let facts = RobotFacts::of(&model).unwrap();
+        let theta = HOLD_DEFLECTION_FRACTION * s.gait.body_height_m / facts.extension_m;
+        let limits = model.effort_limits();
+        for leg in Leg::ALL {
+            let i = 3 * leg.index();
+            let q = &s.gait.standing_q;
+            let m = model.leg_mass_matrix(leg, &Vector3::new(q[i], q[i + 1], q[i + 2]));
+            for k in 0..3 {
+                let (kp, kd) = (hold.kp_nm_per_rad[i + k], hold.kd_nms_per_rad[i + k]);
+                assert!((kp * theta - limits[i + k]).abs() < 1e-9 * limits[i + k]);
+                let critical = 2.0 * (kp * m[(k, k)]).sqrt();
+                assert!(
+                    (kd - critical).abs() < 1e-9 * critical,
+                    "{name} {leg:?} {k}"
+                );
+            }
+        }
+        println!(
+            "{name}: engages after {limit:.4} s; deflection {theta:.4} rad at the limit; kp {:.0}..{:.0} N·m/rad, kd {:.2}..{:.2} N·m·s/rad",
+            hold.kp_nm_per_rad.min(),
+            hold.kp_nm_per_rad.max(),
+            hold.kd_nms_per_rad.min(),
+            hold.kd_nms_per_rad.max()
+        );
+        let held = SVector::<f64, 12>::from_fn(|i, _| i as f64 - 5.0);
+        let latched = SVector::<f64, 12>::from_column_slice(&s.gait.standing_q);
+        let q = latched.add_scalar(0.01);
+        let qd = SVector::<f64, 12>::repeat(0.1);
+        let zero = SVector::<f64, 12>::zeros();
+        assert!(!hold.engaged(0.99 * limit) && hold.engaged(limit));
+        assert_eq!(hold.torques(&held, 0.99 * limit, &latched, &q, &qd), held);
+        assert_eq!(hold.torques(&held, limit, &latched, &latched, &zero), held);
+        let back = hold.torques(&zero, limit, &latched, &q, &qd);
+        assert!(back.iter().all(|t| *t < 0.0), "{name}: {back:?}");
+        // The crawl's output carries it, the same through refused samples.
+        let mut c = new_crawl(&model, &s);
+        assert_eq!(c.last_output().hold, hold);
+        c.step(&standing_state(&model, &s, DT)).unwrap();
+        assert!(c.step(&lost_robot_state()).is_err());
+        assert_eq!(c.last_output().hold, hold);
+    }
+    let (file, model) = robot("quadruped.toml");
+    let s = resolved(&file, &model);
+    for bad in [0.0, -1.0, f64::NAN] {
+        assert!(
+            JointHold::of_model(&model, &s.gait.standing_q, s.gait.body_height_m, bad).is_err(),
+            "{bad}"
+        );
+    }
+}
+
+/// A whole second without data in a walk (dropouts of 400 ticks, chance 0.001 per tick,
+/// the seed of walks that fell when the drives held the torques alone: the crate's robot
+/// slid 283 mm and fell, the compact one fell on both seeds tried): the drives hold the
+/// last good pose ([`haptic_foothold::locomotion::JointHold`]), and on the first good
+/// sample the walk stops on four legs with the gap, without a fall or a stance slip
+/// above 1 mm.
+#[test]
+fn a_one_second_gap_is_held_by_the_drives_and_the_walk_stops_on_four_legs() {
+    for name in ["quadruped.toml", "compact.toml"] {
+        let (file, model) = robot(name);
+        let mut settings = WalkSettings {
+            length_m: 1.2,
+            faults: FaultSettings {
+                seed: 20,
+                sensor_dropout_probability: 0.001,
+                sensor_dropout_ticks: 400,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        settings.terrain.seed = 20;
+        settings.sensors.seed = 20;
+        let report = walk(&model, &file.gait, &settings, &mut |_| {}).unwrap();
+        let gap = report.events.iter().find_map(|e| match &e.kind {
+            WalkEventKind::LayerFault { fault } if fault.starts_with("SensorDropout") => {
+                Some(fault.clone())
+            }
+            _ => None,
+        });
+        println!(
+            "{name}: {} at {:.2} m, {:.1} s; {gap:?}; slip {:.3} mm",
+            report.stop_reason,
+            report.distance_m,
+            report.sim_time_s,
+            report.max_stance_slip_m * 1e3
+        );
+        assert!(
+            gap.as_ref().is_some_and(|g| g.contains("ticks: 400")),
+            "{name}: {gap:?}"
+        );
+        assert!(!report.fell, "{name}: fell");
+        assert!(
+            report.stop_reason.starts_with("no good robot state"),
+            "{name}: {}",
+            report.stop_reason
+        );
+        assert!(
+            report.max_stance_slip_m <= 1e-3,
+            "{name}: slip {} mm",
+            report.max_stance_slip_m * 1e3
+        );
     }
 }

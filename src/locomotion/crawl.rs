@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{LocomotionError, Result};
 use super::geometry::stance_size;
+use super::hold::JointHold;
 use super::probe::{PressRequest, ProbeDriver, foot_motion, stance_contacts, swing_foot_force};
 use super::settings::{LandingPress, ResolvedSettings};
 use crate::estimation::{
@@ -463,6 +464,10 @@ pub struct TickOutput {
     pub extra_solves: u32,
     /// What happened this tick.
     pub events: ArrayVec<Event, MAX_EVENTS_PER_TICK>,
+    /// What the joint drives do when no new command comes for longer than the gait's
+    /// `max_sensor_gap_s` (a sensor dropout, `tau` kept): hold their pose with the
+    /// model's gains ([`JointHold::torques`]). The same every tick.
+    pub hold: JointHold,
 }
 
 /// What a landing is for.
@@ -1041,6 +1046,12 @@ impl HapticCrawl {
         let landing_observer = LegForceObserver::new(Leg::LeftFront, settings.probe.observer)?;
         let legs = [LegCommand::Stance(start_cone); 4];
         let facts = super::geometry::RobotFacts::of(model)?;
+        let hold = JointHold::of_model(
+            model,
+            &settings.gait.standing_q,
+            settings.gait.body_height_m,
+            settings.gait.max_sensor_gap_s,
+        )?;
         let max_hip_to_foot_m = REACH_FRACTION * facts.extension_m;
         let min_foot_below_hip_m = facts.fold_m + (1.0 - REACH_FRACTION) * facts.extension_m;
         Ok(Self {
@@ -1089,6 +1100,7 @@ impl HapticCrawl {
                 saturated: [false; 12],
                 extra_solves: 0,
                 events: ArrayVec::new(),
+                hold,
             },
             settings,
         })
@@ -1161,7 +1173,9 @@ impl HapticCrawl {
     /// One control tick.
     ///
     /// A sensor dropout: while the robot state is refused as invalid, the caller holds
-    /// [`HapticCrawl::last_output`]; the layer only counts the refused samples. The first
+    /// [`HapticCrawl::last_output`] (its torques; past the gait's `max_sensor_gap_s` the
+    /// drives hold their pose, [`TickOutput::hold`], if they can: held torques alone are
+    /// open loop); the layer only counts the refused samples. The first
     /// good sample after them reports [`Fault::SensorDropout`], and when it comes more
     /// than the gait's `max_sensor_gap_s` after the last good one (whatever the reason),
     /// the layer stops with [`StopReason::SensorGap`].
@@ -1199,7 +1213,12 @@ impl HapticCrawl {
         self.last_time_s = Some(state.time_s);
         self.output.events.clear();
         self.output.extra_solves = 0;
-        self.check_actuators(state);
+        // After a gap past the joint hold's engage time the torques applied last were the
+        // drives' hold (`TickOutput::hold`), not this layer's command: no shortfall to
+        // read from them.
+        if !self.output.hold.engaged(gap_s) {
+            self.check_actuators(state);
+        }
         if self.lost_samples > 0 {
             self.push(Event::Fault(Fault::SensorDropout {
                 ticks: self.lost_samples,

@@ -15,10 +15,13 @@
 //!   force and the slide force cap.
 //! - [`crawl`]: [`HapticCrawl`], the state machine: COM shift, swing, explore or recall,
 //!   judge, recentre, land, fallback, give up.
+//! - [`hold`]: [`JointHold`], what a joint-level drive holds while the layer has no good
+//!   robot state (a sensor dropout): the last good angles, with gains from the model.
 
 pub mod crawl;
 pub mod error;
 pub mod geometry;
+pub mod hold;
 pub mod probe;
 pub mod robot_file;
 pub mod settings;
@@ -30,6 +33,7 @@ pub use crawl::{
 };
 pub use error::LocomotionError;
 pub use geometry::{RobotFacts, stance_size};
+pub use hold::{HOLD_DEFLECTION_FRACTION, JointHold};
 pub use probe::{
     ForceEstimate, JOINT_LIMIT_MARGIN_RAD, PressRequest, ProbeDriver, ProbeSettings, ProbeTick,
     foot_motion, leg_at_joint_limit, slide_effective_mass, static_foot_force, swing_foot_force,

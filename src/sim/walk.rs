@@ -732,7 +732,12 @@ impl WalkDriver {
             Err(e) => return Err(e.into()),
         };
         let out = self.crawl.last_output();
-        world.apply(&out.tau)?;
+        if stepped {
+            world.apply(&out.tau)?;
+        } else {
+            // The drives keep the held torques, and past the gap limit hold their pose.
+            world.apply_held(&out.tau, &out.hold)?;
+        }
         if stepped && out.held_last_command {
             report.held_ticks += 1;
         }

@@ -47,6 +47,7 @@ use super::robot::{RobotConfiguration, RobotSimSettings, SimRobot};
 use super::sensors::{SensorNoise, SensorNoiseSettings};
 use super::stand::{StandingSettings, standing_configuration};
 use super::terrain::{Terrain, TerrainSettings, TileId};
+use crate::locomotion::JointHold;
 use crate::wbc::model::STANDARD_GRAVITY;
 use crate::wbc::{Leg, RobotData, RobotModel, RobotState};
 
@@ -388,12 +389,28 @@ pub struct SimWorld {
     noise: SensorNoise,
     /// Torques in effect (zero-order hold), N·m.
     tau: SVector<f64, 12>,
+    /// A joint-level hold in effect ([`SimWorld::apply_held`]), until the next
+    /// [`SimWorld::apply`].
+    hold: Option<DriveHold>,
     /// A force on the trunk at its centre of mass, world, N ([`SimWorld::set_trunk_force`]).
     trunk_force_W: Vector3<f64>,
     steps: u64,
     ticks: u64,
     truth: GroundTruth,
     record: EvaluationRecord,
+}
+
+/// The drives' hold of [`SimWorld::apply_held`].
+#[derive(Debug, Clone, Copy)]
+struct DriveHold {
+    /// The last command, clipped, N·m.
+    tau: SVector<f64, 12>,
+    /// The gains and engage time.
+    hold: JointHold,
+    /// Simulated time of the call that began the hold, s.
+    since_s: f64,
+    /// The joint angles the drives latched when the hold engaged, rad.
+    latched: Option<SVector<f64, 12>>,
 }
 
 impl std::fmt::Debug for SimWorld {
@@ -440,6 +457,7 @@ impl Clone for SimWorld {
             robot: self.robot.clone(),
             noise: self.noise.clone(),
             tau: self.tau,
+            hold: self.hold,
             trunk_force_W: self.trunk_force_W,
             steps: self.steps,
             ticks: self.ticks,
@@ -488,6 +506,7 @@ impl SimWorld {
             robot,
             noise,
             tau: SVector::zeros(),
+            hold: None,
             trunk_force_W: Vector3::zeros(),
             steps: 0,
             ticks: 0,
@@ -652,6 +671,7 @@ impl SimWorld {
             &mut self.physics.multibody_joints,
         )?;
         self.tau = SVector::zeros();
+        self.hold = None;
         // Refresh contacts for the new poses without advancing time.
         self.physics.detect_collisions(&(), &());
         self.refresh_truth()?;
@@ -692,7 +712,53 @@ impl SimWorld {
         finite_all("joint torques", tau.iter())?;
         let lim = self.robot.effort_limits();
         self.tau = SVector::from_fn(|i, _| tau[i].clamp(-lim[i], lim[i]));
+        self.hold = None;
         Ok(())
+    }
+
+    /// Keeps the last command `tau` (N·m) when no new one comes (the layer refused the
+    /// state: a sensor dropout), as a robot's motor drives do under `hold`: the torques
+    /// alone until [`JointHold::engage_after_s`] after the call that began the hold, then
+    /// at every physics step [`JointHold::torques`] toward the angles each joint had when
+    /// it engaged, on its own exact angle and velocity (the drive's encoder), clipped to
+    /// its actuator's limit. Repeated calls continue the hold; [`SimWorld::apply`] ends it.
+    ///
+    /// # Errors
+    /// [`SimError::NonFinite`] for NaN or infinite torques, gains or time (the command in
+    /// effect is then kept).
+    pub fn apply_held(&mut self, tau: &SVector<f64, 12>, hold: &JointHold) -> Result<()> {
+        finite_all("joint torques", tau.iter())?;
+        finite_all("hold stiffness", hold.kp_nm_per_rad.iter())?;
+        finite_all("hold damping", hold.kd_nms_per_rad.iter())?;
+        finite_all("hold engage time", std::iter::once(&hold.engage_after_s))?;
+        if self.hold.is_none() {
+            let lim = self.robot.effort_limits();
+            self.hold = Some(DriveHold {
+                tau: SVector::from_fn(|i, _| tau[i].clamp(-lim[i], lim[i])),
+                hold: *hold,
+                since_s: self.time(),
+                latched: None,
+            });
+        }
+        self.drive_hold();
+        Ok(())
+    }
+
+    /// Under a hold ([`SimWorld::apply_held`]), the drives' torques for the present state.
+    fn drive_hold(&mut self) {
+        let t = self.time();
+        if let Some(h) = &mut self.hold {
+            let held_s = t - h.since_s;
+            let st = &self.truth.state;
+            if !h.hold.engaged(held_s) {
+                self.tau = h.tau;
+                return;
+            }
+            let q_latched = *h.latched.get_or_insert(st.q);
+            let lim = self.robot.effort_limits();
+            let tau = h.hold.torques(&h.tau, held_s, &q_latched, &st.q, &st.qd);
+            self.tau = SVector::from_fn(|i, _| tau[i].clamp(-lim[i], lim[i]));
+        }
     }
 
     /// The torques in effect, N·m.
@@ -722,6 +788,7 @@ impl SimWorld {
     /// # Errors
     /// [`SimError::Diverged`] if the physics state became non-finite.
     pub fn step_physics(&mut self) -> Result<()> {
+        self.drive_hold();
         self.step_rapier()?;
         self.refresh_truth()?;
         self.monitor();

@@ -101,7 +101,7 @@ impl JointHold {
         q: &SVector<f64, 12>,
         qd: &SVector<f64, 12>,
     ) -> SVector<f64, 12> {
-        if held_s < self.engage_after_s {
+        if !self.engaged(held_s) {
             return *tau_held;
         }
         tau_held + self.kp_nm_per_rad.component_mul(&(q_latched - q))

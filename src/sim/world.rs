@@ -400,6 +400,11 @@ pub struct SimWorld {
     record: EvaluationRecord,
 }
 
+/// `tau` (N·m) clipped to the actuators' limits `lim`.
+fn clip(tau: &SVector<f64, 12>, lim: &SVector<f64, 12>) -> SVector<f64, 12> {
+    SVector::from_fn(|i, _| tau[i].clamp(-lim[i], lim[i]))
+}
+
 /// The drives' hold of [`SimWorld::apply_held`].
 #[derive(Debug, Clone, Copy)]
 struct DriveHold {
@@ -710,8 +715,7 @@ impl SimWorld {
     /// kept).
     pub fn apply(&mut self, tau: &SVector<f64, 12>) -> Result<()> {
         finite_all("joint torques", tau.iter())?;
-        let lim = self.robot.effort_limits();
-        self.tau = SVector::from_fn(|i, _| tau[i].clamp(-lim[i], lim[i]));
+        self.tau = clip(tau, self.robot.effort_limits());
         self.hold = None;
         Ok(())
     }
@@ -732,9 +736,8 @@ impl SimWorld {
         finite_all("hold damping", hold.kd_nms_per_rad.iter())?;
         finite_all("hold engage time", std::iter::once(&hold.engage_after_s))?;
         if self.hold.is_none() {
-            let lim = self.robot.effort_limits();
             self.hold = Some(DriveHold {
-                tau: SVector::from_fn(|i, _| tau[i].clamp(-lim[i], lim[i])),
+                tau: clip(tau, self.robot.effort_limits()),
                 hold: *hold,
                 since_s: self.time(),
                 latched: None,
@@ -750,14 +753,14 @@ impl SimWorld {
         if let Some(h) = &mut self.hold {
             let held_s = t - h.since_s;
             let st = &self.truth.state;
-            if !h.hold.engaged(held_s) {
-                self.tau = h.tau;
-                return;
-            }
-            let q_latched = *h.latched.get_or_insert(st.q);
-            let lim = self.robot.effort_limits();
+            // The drives latch their angles when the hold engages, not before.
+            let q_latched = if h.hold.engaged(held_s) {
+                *h.latched.get_or_insert(st.q)
+            } else {
+                st.q
+            };
             let tau = h.hold.torques(&h.tau, held_s, &q_latched, &st.q, &st.qd);
-            self.tau = SVector::from_fn(|i, _| tau[i].clamp(-lim[i], lim[i]));
+            self.tau = clip(&tau, self.robot.effort_limits());
         }
     }
 
